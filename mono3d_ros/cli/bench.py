@@ -1,0 +1,16 @@
+"""``mono3d bench NAME``: every benchmark prints a table and, with ``--json PATH``, the same numbers as JSON.
+
+Each benchmark module has ``add_arguments(parser)`` (call :func:`mono3d_ros.bench.report.add_json_argument`)
+and ``run(args) -> int`` that measures, then calls :func:`mono3d_ros.bench.report.emit`.
+"""
+from mono3d_ros.cli import command_group
+
+BENCHES: dict[str, tuple[str, str]] = {
+    "replay": ("mono3d_ros.bench.replay", "replay throughput and recorder completeness"),
+    "sim": ("mono3d_ros.bench.sim", "simulator frames/s and seconds per voxel grid"),
+    "depth": ("mono3d_ros.bench.depth", "depth TTA ablation on shifted simulated domains"),
+    "occupancy": ("mono3d_ros.bench.occupancy", "semantic occupancy IoU/mIoU ablation"),
+    "mocap": ("mono3d_ros.bench.mocap", "MoCap PJE/V2V/non-collision ablation"),
+    "soak": ("mono3d_ros.bench.soak", "long soak of all nodes: memory, latency, drops"),
+}
+main = command_group(BENCHES, "mono3d bench", "Benchmarks (each prints a table; --json PATH writes JSON).")

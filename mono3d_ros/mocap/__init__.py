@@ -1,0 +1,1 @@
+"""mono3d_ros.mocap"""
