@@ -1,0 +1,145 @@
+"""Shared test setup for every area.
+
+DDS isolation: each pytest session picks its own random ``ROS_DOMAIN_ID`` and restricts discovery to this
+host, at import time, so every rclpy node and every ``mono3d`` subprocess started by a test inherits it and
+parallel test runs on one machine never see each other's topics.  ``ROS_LOCALHOST_ONLY`` is removed, not
+set: Jazzy still honours it but prints two deprecation warnings on stderr of every process, which would break
+tests that check a command's stderr.
+
+Fixtures:
+- ``bag_factory(messages, name=..., storage=...)`` writes a small rosbag2 (MCAP or sqlite3) with rosbags;
+- ``sample_messages`` is a ready list of Image, CameraInfo and String messages with known stamps;
+- ``run_mono3d(*args, timeout=...)`` runs the ``mono3d`` command to completion and returns its result;
+- ``start_mono3d(*args)`` starts it in the background (terminated at teardown if still running).
+"""
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any, Callable, Iterable, Iterator, Sequence
+
+import pytest
+
+os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(10, 200))
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.pop("ROS_LOCALHOST_ONLY", None)
+os.environ.pop("ROS_STATIC_PEERS", None)
+os.environ.setdefault("PYTHONUNBUFFERED", "1")
+
+# The console entry point itself, without depending on where pip put the `mono3d` script.
+MONO3D = [sys.executable, "-c", "import sys; from mono3d_ros.cli import main; sys.exit(main())"]
+
+BagMessage = tuple[str, int, Any]  # (topic, log time in ns, rosbags message object)
+
+
+def write_bag(path: Path, messages: Iterable[BagMessage], storage: str = "mcap") -> Path:
+    """Write ``(topic, stamp_ns, msg)`` tuples (rosbags typestore objects) to a rosbag2 at ``path``."""
+    from mono3d_ros.bag.writer import BagWriter
+
+    with BagWriter(path, storage=storage) as writer:
+        for topic, stamp_ns, msg in messages:
+            writer.write(topic, stamp_ns, msg)
+    return path
+
+
+@pytest.fixture
+def bag_factory(tmp_path: Path) -> Callable[..., Path]:
+    """``bag_factory(messages, name="bag", storage="mcap") -> path`` of a new rosbag2 under ``tmp_path``."""
+
+    def make(messages: Iterable[BagMessage], name: str = "bag", storage: str = "mcap") -> Path:
+        return write_bag(tmp_path / name, messages, storage)
+
+    return make
+
+
+def make_sample_messages(frames: int = 10, hz: float = 10.0, width: int = 32, height: int = 24,
+                         start_ns: int = 1_700_000_000_000_000_000) -> list[BagMessage]:
+    """Image (rgb8), CameraInfo and String messages; header stamps equal the log times, image bytes vary."""
+    from mono3d_ros.bag.writer import typestore
+
+    ts = typestore()
+    Time, Header = ts.types["builtin_interfaces/msg/Time"], ts.types["std_msgs/msg/Header"]
+    Image, CameraInfo = ts.types["sensor_msgs/msg/Image"], ts.types["sensor_msgs/msg/CameraInfo"]
+    String, RegionOfInterest = ts.types["std_msgs/msg/String"], ts.types["sensor_msgs/msg/RegionOfInterest"]
+    import numpy as np
+
+    out: list[BagMessage] = []
+    for i in range(frames):
+        stamp = start_ns + int(round(i * 1e9 / hz))
+        header = Header(stamp=Time(sec=stamp // 10**9, nanosec=stamp % 10**9), frame_id="camera_optical_frame")
+        pixels = ((np.arange(height * width * 3, dtype=np.uint32) + 7 * i) % 256).astype(np.uint8)
+        out.append(("/camera/image_raw", stamp, Image(header=header, height=height, width=width,
+                                                      encoding="rgb8", is_bigendian=0, step=width * 3,
+                                                      data=pixels)))
+        k = np.array([30.0, 0, width / 2, 0, 30.0, height / 2, 0, 0, 1])
+        out.append(("/camera/camera_info", stamp + 1000, CameraInfo(
+            header=header, height=height, width=width, distortion_model="plumb_bob", d=np.zeros(5), k=k,
+            r=np.eye(3).ravel(), p=np.array([30.0, 0, width / 2, 0, 0, 30.0, height / 2, 0, 0, 0, 1, 0]),
+            binning_x=0, binning_y=0,
+            roi=RegionOfInterest(x_offset=0, y_offset=0, height=0, width=0, do_rectify=False))))
+        if i % 2 == 0:
+            out.append(("/status", stamp + 2000, String(data=f"frame {i}")))
+    return out
+
+
+@pytest.fixture
+def sample_messages() -> list[BagMessage]:
+    """10 frames at 10 Hz on /camera/image_raw and /camera/camera_info, 5 strings on /status."""
+    return make_sample_messages()
+
+
+@pytest.fixture
+def run_mono3d() -> Callable[..., subprocess.CompletedProcess]:
+    """``run_mono3d(*args, timeout=60) -> CompletedProcess`` (text stdout/stderr captured)."""
+
+    def run(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
+        return subprocess.run([*MONO3D, *map(str, args)], capture_output=True, text=True, timeout=timeout, check=False)
+
+    return run
+
+
+class Background:
+    """A ``mono3d`` subprocess started by a test; ``stop()`` sends SIGINT and collects its output."""
+
+    def __init__(self, args: Sequence[str]) -> None:
+        self.args = list(args)
+        self.proc = subprocess.Popen([*MONO3D, *self.args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True)
+        self.stdout = ""
+        self.stderr = ""
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 30.0) -> int:
+        """Signal the process (if still running), wait, and return its exit status."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+        return self.wait(timeout)
+
+    def wait(self, timeout: float = 60.0) -> int:
+        """Wait for exit (kill after ``timeout``) and keep stdout/stderr."""
+        try:
+            self.stdout, self.stderr = self.proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.stdout, self.stderr = self.proc.communicate()
+            raise
+        return self.proc.returncode
+
+
+@pytest.fixture
+def start_mono3d() -> Iterator[Callable[..., Background]]:
+    """``start_mono3d(*args) -> Background``; anything still running at teardown is killed."""
+    started: list[Background] = []
+
+    def start(*args: str) -> Background:
+        started.append(Background([str(a) for a in args]))
+        return started[-1]
+
+    yield start
+    for bg in started:
+        if bg.proc.poll() is None:
+            bg.proc.kill()
+            bg.proc.communicate()
