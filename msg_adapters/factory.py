@@ -1,0 +1,93 @@
+"""Build messages of either flavor with one call: rclpy message classes or rosbags typestore dataclasses.
+
+``make("sensor_msgs/msg/Image", flavor, height=..., data=array)`` is the only place that knows how the two
+flavors differ: rosbags dataclasses need every field (nested messages, fixed-size arrays) and numpy
+arrays for numeric sequences; rclpy classes fill defaults themselves and take ``bytes`` fastest for
+``uint8[]`` (a numpy array is copied element by element, about 500x slower).
+"""
+from __future__ import annotations
+
+import importlib
+from functools import lru_cache
+from typing import Any, Callable
+
+import numpy as np
+
+FLAVORS: tuple[str, ...] = ("rclpy", "rosbags")
+
+_BASE_DEFAULTS: dict[str, Any] = {"string": "", "wstring": "", "bool": False, "float32": 0.0, "float64": 0.0}
+_NUMPY_NAMES: dict[str, str] = {"byte": "uint8", "char": "uint8", "octet": "uint8"}
+
+
+def flavor_of(msg: Any) -> str:
+    """``rosbags`` for typestore dataclasses (they carry ``__msgtype__``), otherwise ``rclpy``."""
+    return "rosbags" if hasattr(msg, "__msgtype__") else "rclpy"
+
+
+def make(msgtype: str, flavor: str = "rclpy", **values: Any) -> Any:
+    """A ``pkg/msg/Name`` message of ``flavor`` with the given field values (others at their defaults)."""
+    if flavor == "rclpy":
+        return _rclpy_class(msgtype)(**{name: _for_rclpy(value) for name, value in values.items()})
+    if flavor == "rosbags":
+        return _rosbags_builder(msgtype)(values)
+    raise ValueError(f"unknown message flavor {flavor!r}; expected one of {FLAVORS}")
+
+
+def _for_rclpy(value: Any) -> Any:
+    if isinstance(value, np.ndarray) and value.dtype == np.uint8:
+        return value.tobytes()
+    return value
+
+
+@lru_cache(maxsize=None)
+def _rclpy_class(msgtype: str) -> type:
+    package, _, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)
+
+
+@lru_cache(maxsize=None)
+def _rosbags_builder(msgtype: str) -> Callable[[dict[str, Any]], Any]:
+    from mono3d_ros.bag.writer import typestore
+
+    store = typestore()
+    cls = store.types[msgtype]
+    _, fielddefs = store.fielddefs[msgtype]
+    converters = {name: _rosbags_converter(desc) for name, desc in fielddefs}
+
+    def build(values: dict[str, Any]) -> Any:
+        unknown = set(values) - set(converters)
+        if unknown:
+            raise TypeError(f"{msgtype} has no field(s) {sorted(unknown)}")
+        return cls(**{name: convert(values.get(name)) for name, convert in converters.items()})
+
+    return build
+
+
+def _rosbags_converter(desc: tuple[Any, Any]) -> Callable[[Any], Any]:
+    """A function mapping a given value (or ``None`` = default) to what the rosbags dataclass stores."""
+    from rosbags.typesys.store import Nodetype
+
+    kind, detail = desc
+    if kind == Nodetype.BASE:
+        default = _BASE_DEFAULTS.get(detail[0], 0)
+        return lambda value: default if value is None else value
+    if kind == Nodetype.NAME:
+        return lambda value: make(detail, "rosbags") if value is None else value
+    (element_kind, element), length = detail
+    numeric = element_kind == Nodetype.BASE and element[0] not in ("string", "wstring")
+    if numeric:
+        dtype = np.dtype(_NUMPY_NAMES.get(element[0], element[0]))
+        shape = length if kind == Nodetype.ARRAY else 0
+
+        def numeric_array(value: Any) -> np.ndarray:
+            if value is None:
+                return np.zeros(shape, dtype)
+            if isinstance(value, (bytes, bytearray, memoryview)):
+                return np.frombuffer(value, dtype)
+            return np.asarray(value, dtype).ravel()
+
+        return numeric_array
+    if kind == Nodetype.ARRAY:
+        element_default = _rosbags_converter((element_kind, element))
+        return lambda value: [element_default(None) for _ in range(length)] if value is None else list(value)
+    return lambda value: [] if value is None else list(value)
