@@ -1,0 +1,199 @@
+"""Publish a bag's raw CDR messages onto live topics, paced by their log times.
+
+Messages go out as the stored bytes (``Publisher.publish(bytes)``), so nothing is deserialised and header
+stamps survive unchanged.  Pacing: a message with log time ``t`` is sent at wall time
+``t0 + (t - bag_start) / rate``; ``rate == 0`` sends as fast as publishing allows.  With ``clock`` a
+``rosgraph_msgs/Clock`` equal to each message's log time is published on ``/clock`` just before it, so nodes
+with ``use_sim_time`` follow bag time.  Before exiting, replay waits until reliable subscribers have
+acknowledged everything, so the last messages are not lost when the process ends.
+"""
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping, Sequence
+
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from tqdm import tqdm
+
+from mono3d_ros.bag.qos import replay_profile
+from mono3d_ros.bag.reader import BagReader
+from mono3d_ros.bag.ros import message_class, ros_node, stop_on_signals
+from mono3d_ros.errors import UserError
+
+_ACK_TIMEOUT_S = 30.0
+
+
+@dataclass
+class ReplayOptions:
+    """What to replay and how (see ``mono3d replay --help``)."""
+
+    rate: float = 1.0
+    loop: bool = False
+    clock: bool = False
+    topics: Sequence[str] = ()
+    remap: Mapping[str, str] = field(default_factory=dict)
+    start_offset_s: float = 0.0
+    duration_s: float | None = None
+    wait_for_subscribers: int = 0
+    wait_timeout_s: float = 30.0
+    progress: bool | None = None  # None: only when stderr is a terminal
+
+
+@dataclass
+class ReplaySummary:
+    """What was sent: counts per (output) topic, bytes, bag time covered, wall time from the first to the last
+    publish, and the time then spent waiting for reliable subscribers to acknowledge (not in the rates)."""
+
+    messages: int = 0
+    bytes: int = 0
+    wall_s: float = 0.0
+    bag_s: float = 0.0
+    ack_wait_s: float = 0.0
+    per_topic: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def msgs_per_s(self) -> float:
+        return self.messages / self.wall_s if self.wall_s > 0 else 0.0
+
+    @property
+    def mb_per_s(self) -> float:
+        return self.bytes / 1e6 / self.wall_s if self.wall_s > 0 else 0.0
+
+    @property
+    def realtime_factor(self) -> float:
+        """Bag seconds replayed per wall second."""
+        return self.bag_s / self.wall_s if self.wall_s > 0 else 0.0
+
+    def lines(self) -> list[str]:
+        """Human-readable summary."""
+        out = [f"replayed {self.messages} messages, {self.bytes / 1e6:.2f} MB in {self.wall_s:.2f} s: "
+               f"{self.msgs_per_s:.1f} msg/s, {self.mb_per_s:.2f} MB/s, "
+               f"real-time factor {self.realtime_factor:.2f} (then {self.ack_wait_s:.2f} s waiting for acks)"]
+        out += [f"  {topic}: {count}" for topic, count in sorted(self.per_topic.items())]
+        return out
+
+
+def parse_remaps(items: Sequence[str]) -> dict[str, str]:
+    """``["a:=b", ...]`` -> ``{"a": "b"}``."""
+    remap = {}
+    for item in items:
+        old, sep, new = item.partition(":=")
+        if not sep or not old or not new:
+            raise UserError(f"bad remap {item!r} (expected FROM:=TO)")
+        remap[old] = new
+    return remap
+
+
+def _create_publishers(node: Node, reader: BagReader, topics: Sequence[str],
+                       remap: Mapping[str, str]) -> dict[str, Publisher]:
+    unknown = [t for t in remap if t not in reader.topics]
+    if unknown:
+        reader.check_topics(unknown)
+    publishers = {}
+    for topic in topics:
+        info = reader.topics[topic]
+        publishers[topic] = node.create_publisher(message_class(info.msgtype), remap.get(topic, topic),
+                                                  replay_profile(info.qos))
+    return publishers
+
+
+def _wait_for_subscribers(publishers: Sequence[Publisher], count: int, timeout_s: float,
+                          stop: threading.Event) -> None:
+    deadline = time.monotonic() + timeout_s
+    for pub in publishers:
+        while pub.get_subscription_count() < count:
+            if stop.is_set():
+                return
+            if time.monotonic() > deadline:
+                raise UserError(f"{pub.topic_name} has {pub.get_subscription_count()} of {count} "
+                                f"subscribers after {timeout_s:g} s")
+            time.sleep(0.02)
+
+
+def _progress_enabled(option: bool | None) -> bool:
+    return sys.stderr.isatty() if option is None else option
+
+
+def replay(path: str | Path, options: ReplayOptions) -> ReplaySummary:
+    """Publish the bag at ``path`` as ``options`` say; returns what was sent (stops early on SIGINT/SIGTERM)."""
+    if options.rate < 0:
+        raise UserError("--rate must be >= 0 (0 = as fast as possible)")
+    summary = ReplaySummary()
+    with BagReader(path) as reader, ros_node("mono3d_replay") as node, stop_on_signals() as stop:
+        topics = list(options.topics) or list(reader.topics)
+        reader.check_topics(topics)
+        publishers = _create_publishers(node, reader, topics, options.remap)
+        clock = _Clock(node) if options.clock else None
+        if options.wait_for_subscribers > 0:
+            waited = [*publishers.values(), *([clock.publisher] if clock else [])]
+            _wait_for_subscribers(waited, options.wait_for_subscribers, options.wait_timeout_s, stop)
+        total = sum(reader.topics[t].count for t in topics)
+        bar = tqdm(total=None if options.loop else total, unit="msg", file=sys.stderr, dynamic_ncols=True,
+                   disable=not _progress_enabled(options.progress))
+        start_wall = time.monotonic()
+        try:
+            while not stop.is_set():
+                _replay_once(reader, topics, publishers, clock, options, summary, bar, stop)
+                if not options.loop or summary.messages == 0:
+                    break
+        finally:
+            bar.close()
+            summary.wall_s = time.monotonic() - start_wall
+            for pub in publishers.values():
+                pub.wait_for_all_acked(Duration(seconds=_ACK_TIMEOUT_S))
+            summary.ack_wait_s = time.monotonic() - start_wall - summary.wall_s
+    return summary
+
+
+def _replay_once(reader: BagReader, topics: Sequence[str], publishers: Mapping[str, Publisher],
+                 clock: _Clock | None, options: ReplayOptions, summary: ReplaySummary, bar: tqdm,
+                 stop: threading.Event) -> None:
+    """One pass over the chosen part of the bag, paced against the wall clock."""
+    first_ns: int | None = None
+    last_ns = 0
+    pass_wall = time.monotonic()
+    for msg in reader.messages(topics, options.start_offset_s, options.duration_s):
+        if first_ns is None:
+            first_ns = msg.stamp_ns
+        if options.rate > 0:
+            due = pass_wall + (msg.stamp_ns - first_ns) / 1e9 / options.rate
+            while not stop.is_set() and (delay := due - time.monotonic()) > 0:
+                time.sleep(min(delay, 0.1))
+        if stop.is_set():
+            break
+        if clock is not None:
+            clock.publish(msg.stamp_ns)
+        publishers[msg.topic].publish(msg.data)
+        name = publishers[msg.topic].topic_name
+        summary.per_topic[name] = summary.per_topic.get(name, 0) + 1
+        summary.messages += 1
+        summary.bytes += len(msg.data)
+        last_ns = msg.stamp_ns
+        bar.update(1)
+    if first_ns is not None:
+        summary.bag_s += (last_ns - first_ns) / 1e9
+
+
+class _Clock:
+    """Publishes ``/clock`` whenever bag time changes (it jumps back when a loop restarts)."""
+
+    def __init__(self, node: Node) -> None:
+        from rosgraph_msgs.msg import Clock
+
+        self._msg = Clock()
+        self.publisher = node.create_publisher(Clock, "/clock", QoSProfile(depth=10,
+                                                                     reliability=ReliabilityPolicy.RELIABLE))
+        self._last_ns = -1
+
+    def publish(self, stamp_ns: int) -> None:
+        if stamp_ns != self._last_ns:
+            self._msg.clock.sec, self._msg.clock.nanosec = divmod(stamp_ns, 10**9)
+            self.publisher.publish(self._msg)
+            self._last_ns = stamp_ns
