@@ -1,0 +1,58 @@
+"""mocap_node: body meshes and joints from one camera and 2-D keypoints, with scene deformation.
+
+Subscribes ``image``, ``camera_info``, ``keypoints`` (PointCloud2 convention: u v score float32,
+person joint uint16) and optionally ``person_mask`` (mono8); the scene mesh comes from a file parameter.
+Publishes ``~/markers`` (body TRIANGLE_LIST per person, deformed scene region, contact SPHERE_LIST),
+``~/joints`` (PoseArray, camera frame) and the full deformed scene on the latched ``~/scene_mesh``.
+The algorithm returns a :class:`~mono3d_ros.nodes.contract.MocapResult`.
+"""
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+from geometry_msgs.msg import PoseArray
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from mono3d_ros.nodes.base import Input, Output, Param, PerceptionNode, run_node
+from mono3d_ros.nodes.contract import MocapResult
+
+
+class MocapNode(PerceptionNode):
+    NAME = "mocap_node"
+    PARAMETERS = (
+        Param("keypoint_layout", "coco17", "layout of the keypoint topic: coco17 or body25"),
+        Param("min_keypoint_score", 0.3, "keypoints below this score are ignored"),
+        Param("scene_mesh", "", "scene mesh file (PLY with a per-vertex label property, or any trimesh format)"),
+        Param("scene_labels", "", "per-vertex label array (.npy) when the mesh has none"),
+        Param("deformable_classes", ["sofa", "bed", "cushion"], "scene classes that may deform"),
+        Param("body_model", "anny", "anny, or smplx (needs smplx_model_path)"),
+        Param("smplx_model_path", "", "folder with SMPL-X model files"),
+        Param("device", "cpu", "cpu, cuda or auto"),
+    )
+    INPUTS = (
+        Input("keypoints", "keypoints", True, "2-D body keypoints (PointCloud2 convention)", PointCloud2),
+        Input("person_mask", "mono8", False, "person segmentation mask"),
+    )
+    OUTPUTS = (
+        Output("markers", MarkerArray, "body meshes, deformed scene region, contact points"),
+        Output("joints", PoseArray, "3-D joints of every person, camera frame"),
+        Output("scene_mesh", Marker, "the full deformed scene (TRIANGLE_LIST), when it changes", latched=True),
+    )
+
+    def to_messages(self, result: MocapResult, header: Header) -> dict[str, Any]:
+        from msg_adapters.markers import joints_to_pose_array, mocap_markers, mesh_marker
+
+        messages = {"markers": mocap_markers(result, header), "joints": joints_to_pose_array(result.joints, header)}
+        if result.scene_mesh is not None:
+            messages["scene_mesh"] = mesh_marker(result.scene_mesh, header)
+        return messages
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    run_node(MocapNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,66 @@
+"""occupancy_node: a semantic voxel grid from one image.
+
+Subscribes ``image``, ``camera_info`` and optionally ``semantic`` (mono8 class ids from any segmenter);
+publishes ``~/voxels`` (PointCloud2 of occupied voxel centres: x y z float32, label uint8, density
+float32), ``~/grid`` (dense labels as std_msgs/UInt8MultiArray, see :func:`grid_message`) and
+``~/markers`` (one CUBE_LIST per class).  The algorithm returns an
+:class:`~mono3d_ros.nodes.contract.OccupancyResult`.
+"""
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+from sensor_msgs.msg import Image, PointCloud2
+from std_msgs.msg import Header, MultiArrayDimension, UInt8MultiArray
+from visualization_msgs.msg import MarkerArray
+
+from mono3d_ros.nodes.base import Input, Output, Param, PerceptionNode, run_node
+from mono3d_ros.nodes.contract import OccupancyResult
+
+
+class OccupancyNode(PerceptionNode):
+    NAME = "occupancy_node"
+    PARAMETERS = (
+        Param("checkpoint", "", "occupancy checkpoint file ('' = the shipped model)"),
+        Param("device", "cpu", "cpu, cuda or auto"),
+        Param("grid_min", [-25.6, -4.4, 0.0], "camera-frame corner of the grid (x right, y down, z forward; m)"),
+        Param("grid_shape", [256, 32, 256], "voxels along x, y, z"),
+        Param("voxel_size", 0.2, "voxel edge (m)"),
+        Param("density_threshold", 0.5, "density above which a voxel is occupied"),
+        Param("use_semantic_input", True, "fuse the optional 'semantic' topic when it is published"),
+    )
+    INPUTS = (Input("semantic", "mono8", False, "per-pixel class ids from an external segmenter"),)
+    OUTPUTS = (
+        Output("voxels", PointCloud2, "occupied voxel centres: x y z label density"),
+        Output("grid", UInt8MultiArray, "dense class ids, layout dims x, y, z"),
+        Output("markers", MarkerArray, "one CUBE_LIST per class"),
+    )
+
+    def to_messages(self, result: OccupancyResult, header: Header) -> dict[str, Any]:
+        from msg_adapters.markers import voxel_markers
+        from msg_adapters.pointcloud2 import voxels_to_cloud
+
+        return {"voxels": voxels_to_cloud(result, header),
+                "grid": grid_message(result),
+                "markers": voxel_markers(result, header)}
+
+
+def grid_message(result: OccupancyResult) -> UInt8MultiArray:
+    """Dense labels, C order, dims ``x``, ``y``, ``z``; each dim label reads ``x min=<m> voxel=<m>`` where
+    ``min`` is the centre of the first voxel along that axis in the camera frame."""
+    labels = result.labels
+    msg = UInt8MultiArray()
+    strides = [labels.shape[1] * labels.shape[2], labels.shape[2], 1]
+    msg.layout.dim = [MultiArrayDimension(label=f"{axis} min={origin:.4f} voxel={result.voxel_size:.4f}",
+                                          size=int(size), stride=int(stride * size))
+                      for axis, origin, size, stride in zip("xyz", result.origin, labels.shape, strides)]
+    msg.data = labels.astype("uint8", copy=False).tobytes()
+    return msg
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    run_node(OccupancyNode, args)
+
+
+if __name__ == "__main__":
+    main()
