@@ -1,0 +1,165 @@
+"""The body-model interface shared by the MoCap stages and the indoor simulator.
+
+Conventions (identical for every implementation, so fitters, priors and simulators need not know the model):
+
+- Canonical body frame (rest, no global rotation): SMPL-like, y up, z forward (the body faces +z), x towards the
+  body's left; metres.
+- ``global_orient`` (B, 3) is an axis-angle rotation about the pelvis; ``transl`` (B, 3) is the posed *pelvis
+  position*: ``vertices = R(global_orient) (v_rest_posed - pelvis) + transl``.  (SMPL-X's own ``transl`` is an
+  offset of a shape-dependent pelvis; ours is the pelvis itself, which is what root-depth initialisation gives.)
+- ``body_pose`` (B, 19, 3): axis-angles of the joints in :data:`POSE_JOINTS`, each a rotation about the joint in
+  the axes of the canonical frame at rest (the convention of SMPL's local rotations), so one prior serves every
+  model.  Fingers, toes, jaw and eyes stay at rest.
+- ``betas`` (B, num_betas): shape coefficients, 0 = the model's neutral shape (an L2 prior is meaningful).
+- Landmarks (B, 23, 3) in :data:`LANDMARKS` order: COCO-17 followed by six foot points (toes, heels); BODY_25 is
+  derived from them (:func:`body25_from_landmarks`).
+"""
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass, fields, replace
+
+import numpy as np
+import roma
+import torch
+
+from mono3d_ros.body.parts import PART_ID, PARTS
+from msg_adapters.keypoint_layouts import BODY25, COCO17
+
+POSE_JOINTS: tuple[str, ...] = (
+    "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2", "left_ankle", "right_ankle", "spine3",
+    "neck", "left_collar", "right_collar", "head", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow",
+    "left_wrist", "right_wrist",
+)
+# Skeleton joints returned by ``BodyOutput.joints``: the pelvis, then the posed joints.
+JOINTS: tuple[str, ...] = ("pelvis",) + POSE_JOINTS
+FOOT_LANDMARKS: tuple[str, ...] = (
+    "left_big_toe", "right_big_toe", "left_small_toe", "right_small_toe", "left_heel", "right_heel",
+)
+LANDMARKS: tuple[str, ...] = COCO17 + FOOT_LANDMARKS
+
+
+
+@dataclass
+class BodyParams:
+    """Parameters of a batch of B bodies (torch tensors; set ``requires_grad`` on the ones to optimise)."""
+
+    global_orient: torch.Tensor  # (B, 3) axis-angle
+    body_pose: torch.Tensor  # (B, len(POSE_JOINTS), 3) axis-angle
+    betas: torch.Tensor  # (B, num_betas)
+    transl: torch.Tensor  # (B, 3) pelvis position
+
+    @property
+    def batch_size(self) -> int:
+        return int(self.transl.shape[0])
+
+    def detach(self) -> "BodyParams":
+        return BodyParams(*(getattr(self, f.name).detach().clone() for f in fields(self)))
+
+    def select(self, index: int | slice) -> "BodyParams":
+        """The bodies ``index`` of the batch (an int keeps a batch of one)."""
+        index = slice(index, index + 1) if isinstance(index, int) else index
+        return BodyParams(*(getattr(self, f.name)[index] for f in fields(self)))
+
+    def replace(self, **changes: torch.Tensor) -> "BodyParams":
+        return replace(self, **changes)
+
+
+@dataclass
+class BodyOutput:
+    vertices: torch.Tensor  # (B, V, 3)
+    joints: torch.Tensor  # (B, len(JOINTS), 3)
+    landmarks: torch.Tensor  # (B, len(LANDMARKS), 3)
+
+    @property
+    def coco17(self) -> torch.Tensor:
+        """(B, 17, 3) COCO-17 keypoints."""
+        return self.landmarks[:, : len(COCO17)]
+
+    @property
+    def body25(self) -> torch.Tensor:
+        """(B, 25, 3) OpenPose BODY_25 keypoints."""
+        return body25_from_landmarks(self.landmarks)
+
+    def keypoints(self, layout: str) -> torch.Tensor:
+        """Keypoints in the layout ``coco17`` or ``body25`` (names of ``msg_adapters.keypoint_layouts``)."""
+        name = layout.lower()
+        if name == "coco17":
+            return self.coco17
+        if name == "body25":
+            return self.body25
+        raise ValueError(f"unknown keypoint layout {layout!r}; expected 'coco17' or 'body25'")
+
+
+_LANDMARK_ID = {name: i for i, name in enumerate(LANDMARKS)}
+
+
+def body25_from_landmarks(landmarks: torch.Tensor) -> torch.Tensor:
+    """BODY_25 (B, 25, 3) from landmarks (B, 23, 3): neck = mid-shoulders, mid_hip = mid-hips, the rest by name."""
+    derived = {
+        "neck": ("left_shoulder", "right_shoulder"),
+        "mid_hip": ("left_hip", "right_hip"),
+    }
+    columns = []
+    for name in BODY25:
+        if name in derived:
+            a, b = derived[name]
+            columns.append(0.5 * (landmarks[:, _LANDMARK_ID[a]] + landmarks[:, _LANDMARK_ID[b]]))
+        else:
+            columns.append(landmarks[:, _LANDMARK_ID[name]])
+    return torch.stack(columns, dim=1)
+
+
+def vertex_normals(vertices: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
+    """Unit area-weighted vertex normals (B, V, 3) of triangle meshes (B, V, 3) sharing faces (F, 3)."""
+    a, b, c = (vertices[:, faces[:, i]] for i in range(3))
+    face_normals = torch.linalg.cross(b - a, c - a)  # length = 2 x area: area weighting for free
+    normals = torch.zeros_like(vertices)
+    for i in range(3):
+        normals = normals.index_add(1, faces[:, i], face_normals)
+    return torch.nn.functional.normalize(normals, dim=-1, eps=1e-12)
+
+
+class BodyModel(abc.ABC, torch.nn.Module):
+    """A differentiable parametric body: parameters -> vertices, joints and landmarks in one frame.
+
+    Implementations set ``faces`` (F, 3) long tensor, ``part_ids`` (V,) numpy int array into :data:`PARTS`,
+    ``num_betas``, and implement :meth:`forward`.
+    """
+
+    faces: torch.Tensor
+    part_ids: np.ndarray
+    num_betas: int
+
+    @abc.abstractmethod
+    def forward(self, params: BodyParams) -> BodyOutput:
+        """Posed bodies of the batch, in the frame of ``transl`` (for the MoCap stages: the camera frame)."""
+
+    @property
+    def num_vertices(self) -> int:
+        return int(self.part_ids.shape[0])
+
+    def zero_params(self, batch_size: int = 1, dtype: torch.dtype = torch.float32) -> BodyParams:
+        """Rest pose, neutral shape, pelvis at the origin."""
+        return BodyParams(
+            global_orient=torch.zeros(batch_size, 3, dtype=dtype),
+            body_pose=torch.zeros(batch_size, len(POSE_JOINTS), 3, dtype=dtype),
+            betas=torch.zeros(batch_size, self.num_betas, dtype=dtype),
+            transl=torch.zeros(batch_size, 3, dtype=dtype),
+        )
+
+    def vertex_normals(self, vertices: torch.Tensor) -> torch.Tensor:
+        return vertex_normals(vertices, self.faces)
+
+    def part_mask(self, *parts: str) -> np.ndarray:
+        """Boolean (V,) mask of the vertices in any of the named parts."""
+        unknown = set(parts) - set(PARTS)
+        if unknown:
+            raise ValueError(f"unknown body parts {sorted(unknown)}; known: {PARTS}")
+        return np.isin(self.part_ids, [PART_ID[p] for p in parts])
+
+
+def place(vertices: torch.Tensor, pelvis: torch.Tensor, params: BodyParams) -> torch.Tensor:
+    """Canonical-frame points (B, N, 3) rotated about the pelvis (B, 3) by ``global_orient``, pelvis moved to transl."""
+    R = roma.rotvec_to_rotmat(params.global_orient)
+    return torch.einsum("bij,bnj->bni", R, vertices - pelvis[:, None]) + params.transl[:, None]
