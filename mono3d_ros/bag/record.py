@@ -166,6 +166,8 @@ def _check_options(options: RecordOptions) -> None:
 def record(out: str | Path, options: RecordOptions) -> RecordSummary:
     """Record into the new bag ``out`` until a signal, ``duration_s`` or ``max_messages``."""
     _check_options(options)
+    if Path(out).exists():  # before waiting for topics, not after
+        raise UserError(f"output bag {out} already exists")
     summary = RecordSummary()
     with ros_node("mono3d_record") as node, stop_on_signals() as stop:
         found = _discover(node, options, stop)

@@ -34,7 +34,8 @@ def message_class(msgtype: str) -> type:
 def ros_node(name: str) -> Iterator[Node]:
     """A node in a fresh rclpy context, shut down on exit; does not touch signal handling."""
     context = Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    # args=[]: otherwise rcl parses sys.argv and would take our own ``--remap a:=b`` values as remap rules
+    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(name, context=context, start_parameter_services=False)
     try:
         yield node
