@@ -85,9 +85,9 @@ def plan_alignment(camera: PinholeCamera, source_focal_px: float, source_height_
     if max_size is not None:
         W = min(W, max_size[0] // multiple * multiple)
         H = min(H, max_size[1] // multiple * multiple)
-    if W < multiple or H < multiple:
+    if W < 2 * multiple or H < 2 * multiple:  # the decoder's reflection padding needs 2 rows at stride 32
         raise UserError(f"scale alignment shrinks the {camera.width}x{camera.height} image by {s:.3f}, below the "
-                        f"network's {multiple} px minimum: check focal length and camera_height")
+                        f"network's {2 * multiple} px minimum: check focal length and camera_height")
     cw, ch = min(camera.width, round(W / s)), min(camera.height, round(H / s))
     left, top = (camera.width - cw) // 2, camera.height - ch
     return AlignmentPlan(camera, (left, top, cw, ch), (W, H), s, camera.cropped(left, top, cw, ch).scaled(W, H))

@@ -1,0 +1,52 @@
+"""Monodepth2-style view-synthesis objective, shared by source training and the TTA self-supervised branch.
+
+For a target frame and source frames at temporal offsets (-1 and/or +1): depth of the target at every decoder
+scale (upsampled to full resolution, Monodepth2 v2), pose target->source from the pose net with frames in
+temporal order (inverted for past sources), warp, then the per-pixel minimum photometric error over sources
+with auto-masking, plus ``smoothness / 2**scale`` edge-aware smoothness on mean-normalised disparity.
+"""
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from mono3d_ros.depth.layers import Warp
+from mono3d_ros.depth.losses import edge_aware_smoothness, min_reprojection, photometric_error
+from mono3d_ros.depth.model import DepthNet, PoseNet
+
+
+class PhotometricObjective(nn.Module):
+    def __init__(self, height: int, width: int, smoothness: float = 1e-3, automask: bool = True,
+                 ssim_alpha: float = 0.85) -> None:
+        super().__init__()
+        self.warp = Warp(height, width)
+        self.smoothness, self.automask, self.ssim_alpha = smoothness, automask, ssim_alpha
+
+    def forward(self, depth_net: DepthNet, pose_net: PoseNet, target: torch.Tensor,
+                sources: dict[int, torch.Tensor], K: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
+        """``target`` (B, 3, H, W), ``sources`` {offset: (B, 3, H, W)}, ``K`` (B, 3, 3) at this resolution.
+
+        Returns the loss and stats (``photometric``, ``automask`` = fraction of pixels kept)."""
+        if not sources:
+            raise ValueError("the photometric objective needs at least one source frame")
+        poses = {off: pose_net(src, target, invert=True) if off < 0 else pose_net(target, src)
+                 for off, src in sources.items()}
+        identity = [photometric_error(src, target, self.ssim_alpha) for src in sources.values()] \
+            if self.automask else []
+        disps = depth_net(target)
+        total, photo_sum, kept = target.new_zeros(()), 0.0, 0.0
+        for scale, disp in disps.items():
+            disp_full = disp if scale == 0 else F.interpolate(disp, size=target.shape[-2:], mode="bilinear",
+                                                              align_corners=False)
+            depth = depth_net.to_depth(disp_full)
+            errors = [photometric_error(self.warp(src, depth, K, poses[off]), target, self.ssim_alpha)
+                      for off, src in sources.items()]
+            per_pixel, mask = min_reprojection(errors, identity)
+            photo = per_pixel.mean()
+            colour = target if scale == 0 else F.interpolate(target, size=disp.shape[-2:], mode="area")
+            total = total + photo + self.smoothness * edge_aware_smoothness(disp, colour) / 2 ** scale
+            photo_sum += float(photo.detach())
+            kept += float(mask.float().mean())
+        n = len(disps)
+        return total / n, {"photometric": photo_sum / n, "automask": kept / n}
