@@ -46,13 +46,18 @@ def _rclpy_class(msgtype: str) -> type:
 
 
 @lru_cache(maxsize=None)
-def _rosbags_builder(msgtype: str) -> Callable[[dict[str, Any]], Any]:
+def _rosbags_fields(msgtype: str) -> tuple[type, dict[str, Callable[[Any], Any]]]:
+    """The dataclass of ``msgtype`` and, per field, a function from a given value (or ``None``) to its value."""
     from mono3d_ros.bag.writer import typestore
 
     store = typestore()
-    cls = store.types[msgtype]
     _, fielddefs = store.fielddefs[msgtype]
-    converters = {name: _rosbags_converter(desc) for name, desc in fielddefs}
+    return store.types[msgtype], {name: _rosbags_converter(desc) for name, desc in fielddefs}
+
+
+@lru_cache(maxsize=None)
+def _rosbags_builder(msgtype: str) -> Callable[[dict[str, Any]], Any]:
+    cls, converters = _rosbags_fields(msgtype)
 
     def build(values: dict[str, Any]) -> Any:
         unknown = set(values) - set(converters)
@@ -91,3 +96,26 @@ def _rosbags_converter(desc: tuple[Any, Any]) -> Callable[[Any], Any]:
         element_default = _rosbags_converter((element_kind, element))
         return lambda value: [element_default(None) for _ in range(length)] if value is None else list(value)
     return lambda value: [] if value is None else list(value)
+
+
+def make_many(msgtype: str, flavor: str = "rclpy", **columns: np.ndarray) -> list[Any]:
+    """One message per row of equally long 1-D ``columns`` (e.g. Points from ``x``, ``y``, ``z`` arrays)."""
+    names = list(columns)
+    lengths = {len(column) for column in columns.values()}
+    if len(lengths) > 1:
+        raise ValueError(f"columns {names} differ in length: {sorted(lengths)}")
+    rows = zip(*(np.asarray(column).tolist() for column in columns.values()))
+    if flavor == "rclpy":
+        cls = _rclpy_class(msgtype)
+        return [cls(**dict(zip(names, row))) for row in rows]
+    if flavor == "rosbags":
+        cls, converters = _rosbags_fields(msgtype)
+        unknown = set(names) - set(converters)
+        if unknown:
+            raise TypeError(f"{msgtype} has no field(s) {sorted(unknown)}")
+        defaults = {name: convert(None) for name, convert in converters.items() if name not in columns}
+        if any(not isinstance(value, (bool, int, float, str)) for value in defaults.values()):
+            build = _rosbags_builder(msgtype)  # mutable defaults (arrays, messages) must not be shared
+            return [build(dict(zip(names, row))) for row in rows]
+        return [cls(**defaults, **dict(zip(names, row))) for row in rows]
+    raise ValueError(f"unknown message flavor {flavor!r}; expected one of {FLAVORS}")
