@@ -41,11 +41,16 @@ def test_images_without_camera_info_are_skipped_with_their_cause_and_bounded():
     sync.add("camera_info", 50 * MS, "info-other-stamp", 0.0)  # camera_info seen, but not for these stamps
     (frame,) = sync.add("camera_info", 900 * MS, "info9", 0.0)
     assert frame.parts["image"] == "img9"
-    assert sorted(sync.drain_skipped()) == ["unpaired_camera_info", "unpaired_camera_info"]
+    assert sync.drain_skipped() == ["no_camera_info_yet"] * 2  # they arrived before any camera_info
+    sync.add("image", 1000 * MS, "img10", 0.0)
+    sync.add("image", 1100 * MS, "img11", 0.0)
+    sync.add("camera_info", 1100 * MS, "info11", 0.0)
+    assert sync.drain_skipped() == ["unpaired_camera_info"]
 
 
 def test_late_partner_of_an_older_frame_is_ignored_and_duplicates_are_stale():
     sync = StampSync(required=["camera_info"])
+    sync.add("camera_info", 50 * MS, "info-of-nothing", 0.0)
     sync.add("image", 100 * MS, "img0", 0.0)
     sync.add("image", 200 * MS, "img1", 0.0)
     assert len(sync.add("camera_info", 200 * MS, "info1", 0.0)) == 1

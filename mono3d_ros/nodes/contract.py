@@ -77,14 +77,16 @@ class DepthResult:
 
 @dataclass
 class OccupancyResult:
-    """occupancy_node: dense ``labels`` (X, Y, Z) uint8 class ids (0 = empty) on the grid whose voxel
-    (0, 0, 0) is centred at ``origin`` (camera frame, metres) with edge ``voxel_size``; ``density``
-    the same shape float32 (or None)."""
+    """occupancy_node: dense ``grid`` (X, Y, Z) uint8 class ids (0 = empty) whose voxel (0, 0, 0) is
+    centred at ``origin`` (camera frame, metres) with edge ``voxel_size``; and the occupied voxels only:
+    ``centres`` N x 3 float32, ``labels`` N uint8, ``density`` N float32."""
 
-    labels: np.ndarray
+    grid: np.ndarray
     origin: tuple[float, float, float]
     voxel_size: float
-    density: np.ndarray | None = None
+    centres: np.ndarray
+    labels: np.ndarray
+    density: np.ndarray
 
 
 @dataclass

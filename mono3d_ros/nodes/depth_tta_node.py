@@ -16,6 +16,7 @@ from mono3d_ros.nodes.base import Output, Param, PerceptionNode, run_node
 from mono3d_ros.nodes.contract import DepthResult
 from msg_adapters.camera_info import camera_to_camera_info
 from msg_adapters.image import depth_to_image
+from msg_adapters.pointcloud2 import xyz_to_pointcloud2
 
 
 class DepthTTANode(PerceptionNode):
@@ -50,9 +51,7 @@ class DepthTTANode(PerceptionNode):
         messages = {"depth": depth_to_image(result.depth, header),
                     "camera_info": camera_to_camera_info(result.camera, header)}
         if result.points is not None:
-            from msg_adapters.pointcloud2 import xyz_to_cloud
-
-            messages["points"] = xyz_to_cloud(result.points, header)
+            messages["points"] = xyz_to_pointcloud2(result.points, header)
         return messages
 
 

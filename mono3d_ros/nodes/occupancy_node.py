@@ -16,6 +16,7 @@ from visualization_msgs.msg import MarkerArray
 
 from mono3d_ros.nodes.base import Input, Output, Param, PerceptionNode, run_node
 from mono3d_ros.nodes.contract import OccupancyResult
+from msg_adapters.pointcloud2 import xyz_to_pointcloud2
 
 
 class OccupancyNode(PerceptionNode):
@@ -38,9 +39,8 @@ class OccupancyNode(PerceptionNode):
 
     def to_messages(self, result: OccupancyResult, header: Header) -> dict[str, Any]:
         from msg_adapters.markers import voxel_markers
-        from msg_adapters.pointcloud2 import voxels_to_cloud
 
-        return {"voxels": voxels_to_cloud(result, header),
+        return {"voxels": xyz_to_pointcloud2(result.centres, header, label=result.labels, density=result.density),
                 "grid": grid_message(result),
                 "markers": voxel_markers(result, header)}
 
@@ -48,7 +48,7 @@ class OccupancyNode(PerceptionNode):
 def grid_message(result: OccupancyResult) -> UInt8MultiArray:
     """Dense labels, C order, dims ``x``, ``y``, ``z``; each dim label reads ``x min=<m> voxel=<m>`` where
     ``min`` is the centre of the first voxel along that axis in the camera frame."""
-    labels = result.labels
+    labels = result.grid
     msg = UInt8MultiArray()
     strides = [labels.shape[1] * labels.shape[2], labels.shape[2], 1]
     msg.layout.dim = [MultiArrayDimension(label=f"{axis} min={origin:.4f} voxel={result.voxel_size:.4f}",

@@ -29,6 +29,7 @@ class Pending:
     stamp_ns: int
     parts: dict[str, Any] = field(default_factory=dict)
     arrival_s: float = 0.0  # monotonic time the image arrived (for latency)
+    seen_before_image: frozenset[str] = frozenset()  # streams ever seen when the image arrived
     complete_since: float | None = None
 
 
@@ -60,15 +61,17 @@ class StampSync:
         """Add one message; returns the frames this completes (usually zero or one)."""
         if stream != IMAGE and stream not in self.required and stream not in self.optional:
             raise ValueError(f"unknown stream {stream!r}")
-        self._seen.add(stream)
         entry = self._entry_for(int(stamp_ns), now_s if stream == IMAGE else None)
         if entry is None:  # older than the last frame handed out: nothing can use it any more
+            self._seen.add(stream)
             if stream == IMAGE:
                 self.skipped.append("stale_stamp")
             return []
-        entry.parts[stream] = msg
         if stream == IMAGE:
             entry.arrival_s = now_s
+            entry.seen_before_image = frozenset(self._seen)
+        self._seen.add(stream)
+        entry.parts[stream] = msg
         return self.poll(now_s)
 
     def poll(self, now_s: float) -> list[Paired]:
@@ -110,7 +113,7 @@ class StampSync:
         missing = [s for s in self.required if s not in entry.parts]
         if not missing:
             return "stale"  # complete, but a newer frame was ready first
-        never = [s for s in missing if s not in self._seen]
+        never = [s for s in missing if s not in entry.seen_before_image]
         return f"no_{never[0]}_yet" if never else f"unpaired_{missing[0]}"
 
     def _entry_for(self, stamp_ns: int, image_arrival: float | None) -> Pending | None:
