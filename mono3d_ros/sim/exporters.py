@@ -1,0 +1,16 @@
+"""Writers for the simulator's output formats; each has ``write(frame)`` and ``close()``."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from mono3d_ros.errors import UserError
+from mono3d_ros.sim.driving import DriveSimulator
+
+
+def make_writer(fmt: str, sim: DriveSimulator, out: Path, drive: int):
+    """The writer of format ``fmt`` ('kitti', 'sscbench' or 'bag') for ``sim`` into ``out``."""
+    if fmt == "kitti":
+        from mono3d_ros.sim.export_kitti import KittiWriter
+
+        return KittiWriter(sim, out, drive=drive)
+    raise UserError(f"format {fmt!r} is not available")
