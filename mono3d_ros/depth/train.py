@@ -1,0 +1,228 @@
+"""``mono3d train depth``: train the supervised (SILog on sparse depth) or self-supervised (Monodepth2) source model.
+
+Data: KITTI-raw-like folders (:mod:`mono3d_ros.datasets.kitti`; the simulator's ``--format kitti`` export or
+real KITTI raw + depth annotations).  Frames are decoded once, resized to ``--width`` x ``--height`` (image:
+area filter; sparse depth: nearest) and kept in memory.  Supervised mode needs ``proj_depth/groundtruth``;
+self-supervised mode uses frame triplets (t-1, t, t+1) within a drive and the intrinsics of the calibration.
+
+After every epoch the checkpoint (:mod:`mono3d_ros.depth.checkpoint`) is written to ``--out`` together with
+``<out>.resume`` (optimiser, scheduler, epoch); ``--resume`` continues from it.  Validation metrics (without
+median scaling for the metric head, with it for the disparity head) are printed per epoch.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import shlex
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from mono3d_ros.datasets.kitti import KittiDataset
+from mono3d_ros.depth.checkpoint import DepthCheckpoint, read_torch_file, save_checkpoint
+from mono3d_ros.depth.losses import silog_loss
+from mono3d_ros.depth.metrics import MetricMean, evaluate_depth
+from mono3d_ros.depth.model import PRESETS, DepthNet, PoseNet, architecture
+from mono3d_ros.depth.selfsup import PhotometricObjective
+from mono3d_ros.errors import UserError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--mode", choices=("supervised", "selfsupervised"), required=True)
+    parser.add_argument("--data", type=Path, required=True, help="KITTI-like training folder")
+    parser.add_argument("--val", type=Path, default=None, help="KITTI-like validation folder (needs depth)")
+    parser.add_argument("--depth-root", type=Path, default=None,
+                        help="real KITTI: the data_depth_annotated split folder holding proj_depth")
+    parser.add_argument("--out", type=Path, required=True, help="checkpoint to write (.pt)")
+    parser.add_argument("--arch", choices=sorted(PRESETS), default="lite")
+    parser.add_argument("--width", type=int, default=320)
+    parser.add_argument("--height", type=int, default=96)
+    parser.add_argument("--camera-height", type=float, default=1.65,
+                        help="source camera height above the ground in metres (stored for scale alignment)")
+    parser.add_argument("--max-depth", type=float, default=80.0, help="metric head range (supervised)")
+    parser.add_argument("--epochs", type=int, default=20)
+    parser.add_argument("--batch-size", type=int, default=8)
+    parser.add_argument("--lr", type=float, default=1e-4)
+    parser.add_argument("--lr-step", type=float, default=0.75, help="fraction of epochs after which lr x0.1")
+    parser.add_argument("--max-frames", type=int, default=0, help="use at most this many training frames (0: all)")
+    parser.add_argument("--val-frames", type=int, default=200, help="validation frames per epoch (0: all)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    parser.add_argument("--half", action="store_true", help="store the weights as float16 (shipped files)")
+    parser.add_argument("--resume", action="store_true", help="continue from <out>.resume")
+    parser.add_argument("--no-progress", action="store_true")
+
+
+@dataclass
+class Frames:
+    """Decoded frames of one split: images (N, 3, H, W) uint8, depth (N, 1, H, W) float32 NaN-free (0 invalid),
+    per-frame K (N, 3, 3) at the training size, and neighbour indices (-1 where missing)."""
+
+    images: torch.Tensor
+    depth: torch.Tensor | None
+    K: torch.Tensor
+    prev: np.ndarray
+    next: np.ndarray
+
+
+def _subsample(n: int, limit: int) -> np.ndarray:
+    return np.arange(n) if not limit or limit >= n else np.linspace(0, n - 1, limit).round().astype(int)
+
+
+def load_frames(root: Path, size: tuple[int, int], need_depth: bool, limit: int = 0,
+                depth_root: Path | None = None, progress: bool = True) -> Frames:
+    ds = KittiDataset(root, depth_root=depth_root, require_depth=need_depth)
+    keep = _subsample(len(ds), limit)
+    W, H = size
+    images, depths, Ks, prev, nxt = [], [], [], [], []
+    position = {int(i): n for n, i in enumerate(keep)}
+    for i in tqdm(keep, desc=f"load {root.name}", disable=not progress, leave=False):
+        s = ds[int(i)]
+        img = s.image
+        if img.shape[:2] != (H, W):
+            img = cv2.resize(img, (W, H), interpolation=cv2.INTER_AREA)
+        images.append(torch.from_numpy(np.ascontiguousarray(img)).permute(2, 0, 1))
+        Ks.append(torch.as_tensor(s.camera.scaled(W, H).K, dtype=torch.float32))
+        if need_depth:
+            if s.sparse_depth is None:
+                raise UserError(f"{root}: frame {s.drive}/{s.frame_id} has no proj_depth/groundtruth depth")
+            d = np.nan_to_num(s.sparse_depth, nan=0.0)
+            if d.shape != (H, W):
+                d = cv2.resize(d, (W, H), interpolation=cv2.INTER_NEAREST)
+            depths.append(torch.from_numpy(d)[None])
+        a, b = s.neighbours
+        prev.append(position.get(a, -1) if a is not None else -1)
+        nxt.append(position.get(b, -1) if b is not None else -1)
+    return Frames(torch.stack(images), torch.stack(depths) if need_depth else None, torch.stack(Ks),
+                  np.array(prev), np.array(nxt))
+
+
+def _command(args: argparse.Namespace) -> str:
+    """The command line that reproduces this run (without --resume/--no-progress)."""
+    parts = ["mono3d", "train", "depth"]
+    defaults = argparse.ArgumentParser()
+    add_arguments(defaults)
+    for action in defaults._actions:
+        if action.dest in ("help", "resume", "no_progress"):
+            continue
+        value = getattr(args, action.dest)
+        flag = action.option_strings[0]
+        if isinstance(action, argparse._StoreTrueAction):
+            parts += [flag] if value else []
+        elif value is not None and (action.required or value != action.default):
+            parts += [flag, str(value)]
+    return shlex.join(parts)
+
+
+def _augment(batch: torch.Tensor, gen: torch.Generator) -> tuple[torch.Tensor, bool]:
+    """uint8 (B, T, 3, H, W) -> float [0, 1] with one random brightness gain (0.8-1.2) per sample; flip flag."""
+    gain = 0.8 + 0.4 * torch.rand(batch.shape[0], 1, 1, 1, 1, generator=gen)
+    return (batch.float() / 255.0 * gain).clamp(0, 1), bool(torch.rand(1, generator=gen) < 0.5)
+
+
+def _flip_K(K: torch.Tensor, width: int) -> torch.Tensor:
+    K = K.clone()
+    K[:, 0, 2] = width - 1 - K[:, 0, 2]
+    return K
+
+
+def validate(net: DepthNet, frames: Frames, max_depth: float, median_scaling: bool) -> dict[str, float]:
+    mean = MetricMean()
+    net.eval()
+    with torch.no_grad():
+        for i in range(0, len(frames.images), 16):
+            pred = net.predict(frames.images[i:i + 16].float() / 255.0)
+            for p, g in zip(pred[:, 0].numpy(), frames.depth[i:i + 16, 0].numpy()):
+                mean.add(evaluate_depth(p, np.where(g > 0, g, np.nan), 1e-3, max_depth, median_scaling))
+    return mean.mean()
+
+
+def run(args: argparse.Namespace) -> int:
+    torch.set_num_threads(max(1, args.threads))
+    torch.manual_seed(args.seed)
+    gen = torch.Generator().manual_seed(args.seed)
+    W, H = args.width, args.height
+    if W % 32 or H % 32 or W < 64 or H < 64:
+        raise UserError(f"--width/--height must be multiples of 32 and at least 64, got {W}x{H}")
+    supervised = args.mode == "supervised"
+    progress = not args.no_progress
+    train = load_frames(args.data, (W, H), supervised, args.max_frames, args.depth_root, progress)
+    if supervised:
+        items = np.arange(len(train.images))
+    else:
+        items = np.flatnonzero((train.prev >= 0) & (train.next >= 0))
+    if len(items) == 0:
+        raise UserError(f"{args.data}: no usable training frames "
+                        f"({'with depth' if supervised else 'with both neighbours in the same drive'})")
+    val = load_frames(args.val, (W, H), True, args.val_frames, args.depth_root, progress) if args.val else None
+
+    head = "metric" if supervised else "disparity"
+    arch = architecture(args.arch, head, max_depth=args.max_depth) if supervised else architecture(args.arch, head)
+    net = DepthNet(arch)
+    pose = None if supervised else PoseNet(arch)
+    params = list(net.parameters()) + ([] if pose is None else list(pose.parameters()))
+    opt = torch.optim.Adam(params, lr=args.lr)
+    sched = torch.optim.lr_scheduler.StepLR(opt, max(1, math.ceil(args.lr_step * args.epochs)), 0.1)
+    objective = None if supervised else PhotometricObjective(H, W)
+    resume_path = args.out.with_name(args.out.name + ".resume")
+    start_epoch = 0
+    if args.resume:
+        state = read_torch_file(resume_path, "training resume state")
+        if not isinstance(state, dict) or state.get("mode") != args.mode or state.get("arch") != arch.to_dict():
+            raise UserError(f"{resume_path} was written for another mode or architecture")
+        net.load_state_dict(state["net"])
+        if pose is not None:
+            pose.load_state_dict(state["pose"])
+        opt.load_state_dict(state["opt"])
+        sched.load_state_dict(state["sched"])
+        gen.set_state(state["gen"])
+        start_epoch = int(state["epoch"]) + 1
+    focal = float(train.K[:, 0, 0].median())
+    command = _command(args)
+
+    for epoch in range(start_epoch, args.epochs):
+        net.train()
+        if pose is not None:
+            pose.train()
+        order = items[torch.randperm(len(items), generator=gen).numpy()]
+        batches = [order[i:i + args.batch_size] for i in range(0, len(order), args.batch_size)]
+        total, bar = 0.0, tqdm(batches, desc=f"epoch {epoch + 1}/{args.epochs}", disable=not progress)
+        for idx in bar:
+            if supervised:
+                x, flip = _augment(train.images[idx][:, None], gen)
+                x, gt = x[:, 0], train.depth[idx]
+                if flip:
+                    x, gt = x.flip(-1), gt.flip(-1)
+                loss = silog_loss(net.predict(x), gt, gt > 0)
+            else:
+                stack = torch.stack([train.images[train.prev[idx]], train.images[idx], train.images[train.next[idx]]], 1)
+                x, flip = _augment(stack, gen)
+                K = train.K[idx]
+                if flip:
+                    x, K = x.flip(-1), _flip_K(K, W)
+                loss, _ = objective(net, pose, x[:, 1], {-1: x[:, 0], 1: x[:, 2]}, K)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            total += float(loss.detach())
+            bar.set_postfix(loss=f"{float(loss.detach()):.4f}")
+        sched.step()
+        metrics = validate(net, val, arch.max_depth if supervised else 80.0, not supervised) if val else {}
+        shown = " ".join(f"{k}={metrics[k]:.4f}" for k in ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1")
+                         if k in metrics)
+        print(f"epoch {epoch + 1}: train loss {total / len(batches):.4f}"
+              + (f"  val{' (median-scaled)' if not supervised else ''}: {shown}" if shown else ""), flush=True)
+        ckpt = DepthCheckpoint.from_models(net, pose, input_size=(W, H), source_focal_px=focal,
+                                           source_camera_height_m=args.camera_height, training_command=command,
+                                           extra={"epoch": epoch + 1, "frames": int(len(items)),
+                                                  "val": metrics, "data": str(args.data)})
+        save_checkpoint(ckpt, args.out, half=args.half)
+        torch.save({"mode": args.mode, "arch": arch.to_dict(), "epoch": epoch, "net": net.state_dict(),
+                    "pose": pose.state_dict() if pose is not None else None, "opt": opt.state_dict(),
+                    "sched": sched.state_dict(), "gen": gen.get_state()}, resume_path)
+    print(f"wrote {args.out}")
+    return 0

@@ -1,0 +1,75 @@
+"""``mono3d train depth`` on a tiny KITTI-layout folder written here: runs, validates, resumes, checkpoint loads."""
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import pytest
+
+from mono3d_ros.depth import train
+from mono3d_ros.depth.checkpoint import load_checkpoint
+from mono3d_ros.errors import UserError
+from mono3d_ros.sim.kitti_format import format_calib, write_depth_png, write_rgb_png
+
+W, H, F = 128, 64, 60.0
+
+
+def write_drive(root, frames=6, depth_m=10.0):
+    date = root / "2000_01_01"
+    drive = date / "2000_01_01_drive_0000_sync"
+    for sub in ("image_02/data", "proj_depth/groundtruth/image_02"):
+        (drive / sub).mkdir(parents=True)
+    P = np.array([[F, 0, (W - 1) / 2, 0], [0, F, (H - 1) / 2, 0], [0, 0, 1, 0]])
+    (date / "calib_cam_to_cam.txt").write_text(format_calib({"S_rect_02": np.array([W, H]), "P_rect_02": P}))
+    rng = np.random.default_rng(0)
+    texture = rng.integers(0, 255, (H, W + 4 * frames, 3), dtype=np.uint8)
+    for i in range(frames):
+        write_rgb_png(drive / "image_02/data" / f"{i:010d}.png", np.ascontiguousarray(texture[:, 2 * i:2 * i + W]))
+        depth = np.full((H, W), np.nan, np.float32)
+        depth[::3, ::2] = depth_m
+        write_depth_png(drive / "proj_depth/groundtruth/image_02" / f"{i:010d}.png", depth)
+    return root
+
+
+def parse(*argv):
+    parser = argparse.ArgumentParser()
+    train.add_arguments(parser)
+    return parser.parse_args(list(argv))
+
+
+def test_supervised_trains_validates_and_resumes(tmp_path, capsys):
+    data = write_drive(tmp_path / "data")
+    out = tmp_path / "sup.pt"
+    common = ["--mode", "supervised", "--data", str(data), "--val", str(data), "--out", str(out),
+              "--width", str(W), "--height", str(H), "--batch-size", "3", "--lr", "1e-2", "--no-progress"]
+    assert train.run(parse(*common, "--epochs", "1")) == 0
+    first = load_checkpoint(out)
+    assert first.extra["epoch"] == 1 and first.arch.head == "metric" and first.source_focal_px == pytest.approx(F)
+    assert first.training_command.startswith("mono3d train depth --mode supervised")
+    assert train.run(parse(*common, "--epochs", "4", "--resume")) == 0
+    last = load_checkpoint(out)
+    assert last.extra["epoch"] == 4
+    assert last.extra["val"]["abs_rel"] < first.extra["val"]["abs_rel"]
+    text = capsys.readouterr().out
+    assert "epoch 2:" in text and "epoch 1:" in text.split("wrote")[0] and "abs_rel=" in text
+
+
+def test_selfsupervised_uses_triplets_and_has_pose(tmp_path):
+    data = write_drive(tmp_path / "data", frames=4)
+    out = tmp_path / "ss.pt"
+    assert train.run(parse("--mode", "selfsupervised", "--data", str(data), "--out", str(out), "--width", str(W),
+                           "--height", str(H), "--epochs", "1", "--batch-size", "2", "--no-progress", "--half")) == 0
+    ckpt = load_checkpoint(out)
+    assert ckpt.has_pose and ckpt.arch.head == "disparity" and ckpt.extra["frames"] == 2   # frames 1, 2
+
+
+def test_user_errors(tmp_path):
+    with pytest.raises(UserError, match="not found"):
+        train.run(parse("--mode", "supervised", "--data", str(tmp_path / "none"), "--out", str(tmp_path / "x.pt")))
+    data = write_drive(tmp_path / "data", frames=2)
+    with pytest.raises(UserError, match="multiples of 32"):
+        train.run(parse("--mode", "supervised", "--data", str(data), "--out", str(tmp_path / "x.pt"),
+                        "--width", "100"))
+    with pytest.raises(UserError, match="neighbours"):
+        train.run(parse("--mode", "selfsupervised", "--data", str(data), "--out", str(tmp_path / "x.pt"),
+                        "--width", str(W), "--height", str(H), "--no-progress"))
