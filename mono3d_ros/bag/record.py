@@ -97,7 +97,7 @@ class _Recording:
 
         def on_message(data: bytes, info: dict) -> None:
             self.summary.received[topic] += 1
-            self._queue.put((topic, info["received_timestamp"], data, msgtype))
+            self._queue.put((topic, info.get("received_timestamp") or time.time_ns(), data, msgtype))
             self.summary.peak_backlog = max(self.summary.peak_backlog, self._queue.qsize())
 
         self.node.create_subscription(message_class(msgtype), topic, on_message, record_profile(offered), raw=True)

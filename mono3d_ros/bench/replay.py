@@ -146,8 +146,10 @@ class Recording:
     published: dict[str, int] = field(default_factory=dict)
     received: dict[str, int] = field(default_factory=dict)
     written: dict[str, int] = field(default_factory=dict)
+    stamps_ns: list[int] = field(default_factory=list)  # header stamp of each published frame
     publish_s: float = 0.0
     late_ticks: int = 0
+    peak_backlog: int = 0
     recorder_output: str = ""
 
 
@@ -174,7 +176,8 @@ def measure_recording(out: Path, hz: float, seconds: float, width: int, height: 
                     time.sleep(delay)
                 else:
                     result.late_ticks += 1
-                for topic, data in frame_messages(time.time_ns(), *pool[i % len(pool)]):
+                result.stamps_ns.append(time.time_ns())
+                for topic, data in frame_messages(result.stamps_ns[-1], *pool[i % len(pool)]):
                     publishers[topic].publish(data)
                     result.published[topic] += 1
             result.publish_s = time.monotonic() - start
@@ -188,6 +191,8 @@ def measure_recording(out: Path, hz: float, seconds: float, width: int, height: 
     if recorder.returncode not in (0, 1):  # 1 = recorder saw received != written, reported below
         raise UserError(f"mono3d record failed: {(stderr.strip().splitlines() or ['?'])[-1]}")
     result.received = {t: r for t, (r, _) in _recorder_table(stdout).items()}
+    backlog = re.search(r"largest writer backlog (\d+)", stdout)
+    result.peak_backlog = int(backlog[1]) if backlog else -1
     with BagReader(out) as reader:
         result.written = {t: info.count for t, info in reader.topics.items()}
     return result
@@ -229,6 +234,7 @@ def run(args: argparse.Namespace) -> int:
         "record_published": sum(recording.published.values()),
         "record_received": sum(recording.received.values()),
         "record_written": sum(recording.written.values()),
+        "record_writer_peak_backlog_msgs": recording.peak_backlog,
     }
     flat["record_complete"] = flat["record_published"] == flat["record_received"] == flat["record_written"]
     rows = [{"measure": k, "value": v} for k, v in flat.items()]
