@@ -2,9 +2,12 @@
 from __future__ import annotations
 
 import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
 from mono3d_ros.bag.qos import from_rclpy, record_profile, replay_profile, to_rclpy
@@ -114,3 +117,35 @@ def test_bad_inputs_are_one_line_user_errors(bag_factory, sample_messages, tmp_p
             reader.messages(["/nope"])
         with pytest.raises(UserError, match="negative"):
             reader.messages(start_offset_s=-1)
+
+
+@pytest.fixture(scope="module")
+def pristine(tmp_path_factory) -> dict[str, bytes]:
+    """Bytes of a small MCAP file and a small sqlite3 file."""
+    from conftest import make_sample_messages, write_bag
+
+    root = tmp_path_factory.mktemp("pristine")
+    messages = make_sample_messages(frames=4)
+    return {suffix: next(write_bag(root / storage, messages, storage).glob(f"*{suffix}")).read_bytes()
+            for storage, suffix in [("mcap", ".mcap"), ("sqlite3", ".db3")]}
+
+
+@settings(max_examples=150, deadline=None)
+@given(suffix=st.sampled_from([".mcap", ".db3"]), where=st.floats(0, 1), flip=st.booleans(),
+       width=st.integers(1, 16))
+def test_damaged_files_read_or_raise_one_user_error(pristine, suffix, where, flip, width):
+    data = bytearray(pristine[suffix])
+    pos = int(where * (len(data) - 1))
+    if flip:
+        data[pos:pos + width] = bytes(b ^ 0xA5 for b in data[pos:pos + width])
+    else:
+        del data[pos:]
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"damaged{suffix}"
+        path.write_bytes(bytes(data))
+        try:
+            with BagReader(path) as reader:
+                for _ in reader.messages():
+                    pass
+        except UserError as exc:
+            assert "\n" not in str(exc)

@@ -19,13 +19,23 @@ from pathlib import Path
 from types import TracebackType
 from typing import Iterator, Sequence
 
+import apsw
 from rosbags.interfaces import Connection, ConnectionExtRosbag2, Qos
 from rosbags.rosbag2 import Reader
 from rosbags.rosbag2.errors import ReaderError
 
 from mono3d_ros.errors import UserError
 
+try:  # what rosbags decompresses zstd chunks with on Python < 3.14
+    from backports.zstd import ZstdError
+except ImportError:  # pragma: no cover - Python >= 3.14
+    from compression.zstd import ZstdError
+
 _STORAGE_SUFFIXES = (".mcap", ".db3")
+# What rosbags (and the apsw/sqlite3, lz4, zstd code under it) raises on damaged files, found by fuzzing
+# test bags with cut and flipped bytes: its own ReaderError, but also bare asserts and size overflows.
+_CORRUPT_FILE_ERRORS = (ReaderError, apsw.Error, sqlite3.Error, struct.error, ZstdError, LookupError, TypeError,
+                        ValueError, ArithmeticError, AssertionError, EOFError, RuntimeError)
 
 
 @dataclass(frozen=True)
@@ -53,7 +63,7 @@ def _as_user_error(path: Path) -> Iterator[None]:
     """Turn what rosbags raises for a bad file into one line naming the bag."""
     try:
         yield
-    except (ReaderError, sqlite3.Error, struct.error, KeyError, TypeError, ValueError) as exc:
+    except _CORRUPT_FILE_ERRORS as exc:
         detail = (str(exc).strip().splitlines() or [type(exc).__name__])[0].rstrip(".")
         if "end magic" in detail:  # rosbags' message when the footer is missing
             detail = "truncated MCAP file, no footer (was the recorder killed before closing it?)"
