@@ -1,0 +1,60 @@
+"""One configuration for the S4C-style baseline and every MT-Occ ablation row (one code path, flags)."""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields, replace
+
+from mono3d_ros.labels import NUM_SSC_CLASSES
+
+
+@dataclass(frozen=True)
+class OccupancyConfig:
+    """Model size, field parameters and the MT-Occ switches.
+
+    Sizes default to a CPU-sized model (BTS: ResNet-50, d_out 64, hidden 64); the encoder-decoder equals
+    the depth model's ``lite`` architecture so that its checkpoint initialises it (``depth_init``).  ``z_near``/``z_far`` are the
+    S4C values (3 m, 80 m): the simulated drives use the same camera heights and grid, so no rescaling.
+    """
+
+    # model
+    d_out: int = 32
+    num_layers: int = 18                                       # encoder as the depth model's "lite" preset
+    base_width: int = 16
+    decoder_channels: tuple[int, ...] = (8, 16, 32, 64, 128)
+    hidden: int = 32
+    num_classes: int = NUM_SSC_CLASSES
+    num_freqs: int = 6
+    freq_factor: float = 1.5
+    z_near: float = 3.0
+    z_far: float = 80.0
+    # MT-Occ components (7.3.2 - 7.3.4)
+    depth_init: bool = False          # encoder from the supervised depth checkpoint, lr x 0.1
+    semantic_fusion: bool = False     # one-hot of the frozen segmenter fused by a conv
+    attention: bool = False           # spatial cross-task linear attention
+    attention_window: int = 8         # neighbouring samples per attention window
+    label_refinement: bool = False    # view-consistent pseudo-label refinement
+    balanced_sampling: bool = False   # semantic-guided class-balanced patch sampling
+    depth_guidance: bool = False      # SILog on rendered depth
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "OccupancyConfig":
+        known = {f.name for f in fields(cls)}
+        values = {k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items() if k in known}
+        return cls(**values)
+
+
+BASELINE = OccupancyConfig()
+# The rows of the thesis' table 7.6 that this project reproduces, each adding one component.
+PRESETS: dict[str, OccupancyConfig] = {
+    "s4c": BASELINE,
+    "depth_init": replace(BASELINE, depth_init=True),
+    "fusion": replace(BASELINE, depth_init=True, semantic_fusion=True),
+    "fusion_depth": replace(BASELINE, depth_init=True, semantic_fusion=True, depth_guidance=True),
+    "fusion_refine": replace(BASELINE, depth_init=True, semantic_fusion=True, depth_guidance=True,
+                             label_refinement=True, balanced_sampling=True),
+    "mtocc": replace(BASELINE, depth_init=True, semantic_fusion=True, depth_guidance=True,
+                     label_refinement=True, balanced_sampling=True, attention=True),
+    "attn": replace(BASELINE, attention=True),
+}

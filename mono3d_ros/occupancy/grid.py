@@ -1,0 +1,125 @@
+"""Dense semantic occupancy on a voxel grid from one encoded image (SSCBench geometry by default).
+
+Grid frame (SSCBench / Velodyne axes, placed at the camera): x forward, y left, z up; index order
+[x, y, z]; voxel ``(i, j, k)`` has its centre at ``origin + (ijk + 0.5) * voxel_size``.  ``grid_to_camera``
+maps grid-frame metres into the camera's optical frame (x right, y down, z forward); the default is the
+pure axis change, i.e. the grid is expressed in the front camera's frame, as the simulator's voxel
+ground truth.  Only voxels whose centre projects into the image with z > 0 (the frustum, which is also
+SSCBench's FOV mask) are queried; the others are empty with density 0.
+
+Queries are laid out as windows of ``attention_window`` consecutive voxels along x (the viewing
+direction), the grid counterpart of neighbouring samples along a training ray.  A voxel is occupied iff
+``sigma >= threshold`` and its argmax class is not 0 (S4C: sky/empty classes count as free).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from mono3d_ros.camera import PinholeCamera
+from mono3d_ros.occupancy.model import FieldState, OccupancyNet
+
+#: rotation taking grid axes (x fwd, y left, z up) to optical axes (x right, y down, z fwd)
+GRID_TO_OPTICAL = np.array([[0, -1, 0, 0], [0, 0, -1, 0], [1, 0, 0, 0], [0, 0, 0, 1]], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    """Voxel grid geometry; defaults are SSCBench's 256 x 256 x 32 at 0.2 m from (0, -25.6, -2) m."""
+
+    origin: tuple[float, float, float] = (0.0, -25.6, -2.0)
+    voxel_size: float = 0.2
+    shape: tuple[int, int, int] = (256, 256, 32)
+    grid_to_camera: np.ndarray = field(default_factory=lambda: GRID_TO_OPTICAL.copy())
+
+    def centres_grid(self) -> np.ndarray:
+        """Voxel centres (X, Y, Z, 3) in the grid frame (metres)."""
+        axes = [self.origin[a] + (np.arange(n) + 0.5) * self.voxel_size for a, n in enumerate(self.shape)]
+        return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+
+    def centres_camera(self) -> np.ndarray:
+        """Voxel centres (X, Y, Z, 3) in the camera's optical frame."""
+        T = np.asarray(self.grid_to_camera, dtype=np.float64)
+        return self.centres_grid() @ T[:3, :3].T + T[:3, 3]
+
+
+def frustum_mask(spec: GridSpec, camera: PinholeCamera) -> np.ndarray:
+    """Voxels (X, Y, Z) bool whose centre is in front of the camera and projects inside the image."""
+    pts = spec.centres_camera().reshape(-1, 3)
+    uv, z = camera.project(pts)
+    inside = (z > 0) & (uv[:, 0] >= -0.5) & (uv[:, 0] < camera.width - 0.5) & \
+             (uv[:, 1] >= -0.5) & (uv[:, 1] < camera.height - 0.5)
+    return inside.reshape(spec.shape)
+
+
+@dataclass
+class GridResult:
+    """Dense labels (X, Y, Z) uint8 (0 = empty), densities and argmax classes, occupied voxels' centres/labels."""
+
+    spec: GridSpec
+    threshold: float
+    labels: np.ndarray             # (X, Y, Z) uint8, class where occupied else 0
+    density: np.ndarray            # (X, Y, Z) float32, 0 outside the frustum
+    classes: np.ndarray            # (X, Y, Z) uint8 argmax class regardless of density
+    occupied_centres: np.ndarray   # (N, 3) float32, camera optical frame
+    occupied_labels: np.ndarray    # (N,) uint8
+    occupied_density: np.ndarray   # (N,) float32
+
+    def labels_at(self, threshold: float) -> np.ndarray:
+        """Dense labels for another density threshold (no new query)."""
+        return np.where(self.density >= threshold, self.classes, 0).astype(np.uint8)
+
+
+class GridQuery:
+    """Precomputed query layout for one grid and camera; :meth:`__call__` runs it for one encoded image."""
+
+    def __init__(self, spec: GridSpec, camera: PinholeCamera, window: int = 8, chunk: int = 262144) -> None:
+        X, Y, Z = spec.shape
+        if X % window:
+            raise ValueError(f"grid x size {X} must be a multiple of the attention window {window}")
+        self.spec, self.camera, self.window, self.chunk = spec, camera, window, chunk
+        self.fov = frustum_mask(spec, camera)
+        # windows along x: (Y, Z, X / w, w)
+        self.centres = spec.centres_camera().astype(np.float32)                             # (X, Y, Z, 3)
+        centres = self.centres.transpose(1, 2, 0, 3).reshape(Y, Z, X // window, window, 3)
+        fov_w = self.fov.transpose(1, 2, 0).reshape(Y, Z, X // window, window)
+        keep = fov_w.any(axis=-1).reshape(-1)
+        index = np.arange(X * Y * Z).reshape(X, Y, Z).transpose(1, 2, 0).reshape(-1, window)[keep]
+        points = centres.reshape(-1, window, 3)[keep]
+        # windows in the image's raster order of their middle voxel: feature lookups then hit nearby
+        # memory (about 3x faster grid_sample than grid order)
+        uv, _ = camera.project(points[:, window // 2].astype(np.float64))
+        col = np.clip(np.round(uv[:, 0]), 0, camera.width - 1)
+        row = np.clip(np.round(uv[:, 1]), 0, camera.height - 1)
+        order = np.argsort(row * camera.width + col, kind="stable")
+        self.points = torch.from_numpy(np.ascontiguousarray(points[order]))                  # (R, w, 3)
+        self.inside = torch.from_numpy(fov_w.reshape(-1, window)[keep][order])                # (R, w)
+        self.index = torch.from_numpy(index[order])                                          # flat [x, y, z] ids
+
+    @property
+    def num_points(self) -> int:
+        return int(self.points.shape[0] * self.window)
+
+    @torch.no_grad()
+    def __call__(self, model: OccupancyNet, state: FieldState, threshold: float) -> GridResult:
+        X, Y, Z = self.spec.shape
+        density = torch.zeros(X * Y * Z)
+        classes = torch.zeros(X * Y * Z, dtype=torch.uint8)
+        per_chunk = max(1, self.chunk // self.window)
+        for start in range(0, self.points.shape[0], per_chunk):
+            out = model.query(state, self.points[start:start + per_chunk][None])
+            idx = self.index[start:start + per_chunk].reshape(-1)
+            inside = self.inside[start:start + per_chunk].reshape(-1)
+            density[idx] = torch.where(inside, out.sigma[0].reshape(-1), 0.0)
+            classes[idx] = out.logits[0].argmax(dim=-1).to(torch.uint8).reshape(-1)
+        density_np = density.numpy().reshape(X, Y, Z)
+        classes_np = classes.numpy().reshape(X, Y, Z)
+        labels = np.where(density_np >= threshold, classes_np, 0).astype(np.uint8)
+        occ = labels > 0
+        return GridResult(self.spec, threshold, labels, density_np, classes_np, self.centres[occ], labels[occ],
+                          density_np[occ])
+
+
+__all__ = ["GridSpec", "GridResult", "GridQuery", "frustum_mask", "GRID_TO_OPTICAL"]

@@ -1,0 +1,85 @@
+"""The density-semantic field: image -> pixel-aligned features -> per-point density and class logits.
+
+Each head's first layer is ``Linear(concat(f, pe))`` (BTS: 103 -> 64).  Because bilinear sampling is
+linear in the feature map, ``W_f f(u)`` equals sampling the map ``W_f F`` at ``u``: :meth:`encode` applies
+the feature part of both first layers as a 1x1 conv once per image (``lift``) and :meth:`query` samples
+that instead of F.  Same function, far fewer multiply-adds per point (the grid has 2 M points).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from mono3d_ros.occupancy.attention import CrossTaskAttention
+from mono3d_ros.occupancy.config import OccupancyConfig
+from mono3d_ros.occupancy.encoder import FeatureNet
+from mono3d_ros.occupancy.sampling import encoding_dim, point_code, project_normalised, sample_features
+
+
+@dataclass
+class FieldState:
+    """What :meth:`OccupancyNet.encode` keeps for queries: lifted feature map and normalised intrinsics."""
+
+    lifted: torch.Tensor   # (B, 2 hidden, H, W)
+    K_norm: torch.Tensor   # (B, 3, 3)
+
+
+@dataclass
+class FieldOutput:
+    """Per-point results of a query; shapes follow the query points' leading shape (B, R, S)."""
+
+    sigma: torch.Tensor    # density >= 0
+    logits: torch.Tensor   # (..., num_classes)
+    invalid: torch.Tensor  # behind the camera or outside the encoded image
+
+
+class OccupancyNet(nn.Module):
+    """S4C-style field with the MT-Occ switches of :class:`OccupancyConfig`."""
+
+    def __init__(self, cfg: OccupancyConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        h = cfg.hidden
+        self.features = FeatureNet(cfg.d_out, cfg.num_layers, cfg.base_width, cfg.decoder_channels,
+                                   cfg.num_classes if cfg.semantic_fusion else 0)
+        self.lift = nn.Conv2d(cfg.d_out, 2 * h, 1, bias=False)
+        self.code = nn.Linear(encoding_dim(cfg.num_freqs), 2 * h)
+        self.attention = CrossTaskAttention(h) if cfg.attention else None
+        self.density_out = nn.Linear(h, 1)
+        self.semantic_out = nn.Linear(h, cfg.num_classes)
+
+    def encode(self, image: torch.Tensor, K_norm: torch.Tensor, onehot: torch.Tensor | None = None) -> FieldState:
+        """Image (B, 3, H, W) in [0, 1], normalised intrinsics (B, 3, 3), segmenter one-hot if fused."""
+        return FieldState(self.lift(self.features(image, onehot)), K_norm)
+
+    def query(self, state: FieldState, points: torch.Tensor) -> FieldOutput:
+        """Points (B, R, S, 3) in the encoded camera's frame; S groups of ``attention_window`` neighbours."""
+        B, R, S, _ = points.shape
+        flat = points.reshape(B, R * S, 3)
+        uv, z, invalid = project_normalised(flat, state.K_norm)
+        hidden = sample_features(state.lifted, uv) + self.code(
+            point_code(uv, z, self.cfg.z_near, self.cfg.z_far, self.cfg.num_freqs, self.cfg.freq_factor))
+        hidden = F.relu(hidden)
+        h_d, h_s = hidden.split(self.cfg.hidden, dim=-1)
+        if self.attention is not None:
+            w = self.cfg.attention_window
+            if S % w:
+                raise ValueError(f"samples per ray ({S}) must be a multiple of the attention window ({w})")
+            shape = (B, R * S // w, w, self.cfg.hidden)
+            h_d, h_s = self.attention(h_d.reshape(shape), h_s.reshape(shape))
+        sigma = F.softplus(self.density_out(h_d)).reshape(B, R, S)
+        logits = self.semantic_out(h_s).reshape(B, R, S, self.cfg.num_classes)
+        return FieldOutput(sigma, logits, invalid.reshape(B, R, S))
+
+    def param_groups(self, lr: float, encoder_lr_factor: float) -> list[dict]:
+        """Adam groups: the (depth-initialised) encoder at ``lr * encoder_lr_factor``, the rest at ``lr``."""
+        enc = list(self.features.encoder.parameters())
+        enc_ids = {id(p) for p in enc}
+        rest = [p for p in self.parameters() if id(p) not in enc_ids]
+        return [{"params": enc, "lr": lr * encoder_lr_factor}, {"params": rest, "lr": lr}]
+
+
+__all__ = ["OccupancyNet", "FieldState", "FieldOutput"]
