@@ -171,3 +171,39 @@ def test_rate_paces_by_log_time(bag_factory, sample_messages, run_mono3d):
     assert wall_s("0") < 0.5
     assert 0.8 < wall_s("1") < 3.0
     assert 0.4 < wall_s("2") < 1.5
+
+
+def test_regex_records_topics_that_appear_later(bag_factory, sample_messages, tmp_path, start_mono3d, run_mono3d):
+    bag = bag_factory(sample_messages)
+    out = tmp_path / "recorded"
+    recorder = start_mono3d("record", "-o", out, "--regex", "^/camera/", "--max-messages", "20")
+    # the camera topics appear after the recorder started; /rosout and /parameter_events do not match
+    replay = run_mono3d("replay", bag, "--rate", "0", "--topics", "/camera/image_raw", "/camera/camera_info", *WAIT)
+    assert replay.returncode == 0, replay.stderr
+    assert recorder.wait(60) == 0, recorder.stderr
+    assert_same_per_topic(read_all(bag, ["/camera/image_raw", "/camera/camera_info"]), read_all(out))
+
+
+def test_use_sim_time_node_follows_replayed_clock(bag_factory, sample_messages, start_mono3d):
+    """A plain rclpy node with use_sim_time=true ends at the bag time of the last replayed message."""
+    import time
+
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import String
+
+    from mono3d_ros.bag.ros import ros_node
+
+    bag = bag_factory(sample_messages)
+    last_ns = max(s for t, s, _ in sample_messages if t == "/status")
+    with ros_node("sim_time_listener") as node:
+        node.set_parameters([Parameter("use_sim_time", value=True)])
+        node.create_subscription(String, "/status", lambda _: None, 10)  # so replay can wait for us
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(node)
+        replay = start_mono3d("replay", bag, "--rate", "0", "--clock", "--topics", "/status", *WAIT)
+        deadline = time.monotonic() + 60
+        while node.get_clock().now().nanoseconds != last_ns and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert node.get_clock().now().nanoseconds == last_ns
+    assert replay.wait(60) == 0, replay.stderr
