@@ -122,11 +122,11 @@ class SSIM(nn.Module):
         self.pad = nn.ReflectionPad2d(1)
 
     def forward(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        c = x.shape[1]
         x, y = self.pad(x), self.pad(y)
-        mu_x, mu_y = self.pool(x), self.pool(y)
-        sigma_x = self.pool(x * x) - mu_x ** 2
-        sigma_y = self.pool(y * y) - mu_y ** 2
-        sigma_xy = self.pool(x * y) - mu_x * mu_y
+        # one pooling call over the five stacked statistics (cheaper than five calls on CPU)
+        mu_x, mu_y, xx, yy, xy = self.pool(torch.cat([x, y, x * x, y * y, x * y], 1)).split(c, 1)
+        sigma_x, sigma_y, sigma_xy = xx - mu_x ** 2, yy - mu_y ** 2, xy - mu_x * mu_y
         n = (2 * mu_x * mu_y + self.c1) * (2 * sigma_xy + self.c2)
         d = (mu_x ** 2 + mu_y ** 2 + self.c1) * (sigma_x + sigma_y + self.c2)
         return torch.clamp((1 - n / d) / 2, 0, 1)

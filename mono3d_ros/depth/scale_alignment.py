@@ -12,8 +12,8 @@ horizontally centred (the ground stays in view), then resized to ``(W, H)``.  Un
 *is* applied to K (``PinholeCamera.cropped`` then ``scaled``), so warping in the self-supervised branch and the
 published point cloud use the intrinsics of the pixels the network actually saw.
 
-Without focal alignment the whole image is resized to the checkpoint's nominal input size (what a plain
-deployment does); ``height`` alone multiplies an isotropic resize to the nominal width by ``h_s / h_t``.
+Switching a factor off sets it to 1: with neither, the image goes in at its own resolution (cropped to the
+stride), which is what a plain deployment of the source model does.
 """
 from __future__ import annotations
 
@@ -59,10 +59,9 @@ class AlignmentPlan:
 
 
 def alignment_scale(camera: PinholeCamera, source_focal_px: float, source_height_m: float,
-                    target_height_m: float | None, nominal_width: int, focal: bool = True,
-                    height: bool = True) -> float:
-    """The isotropic resize factor; ``height`` needs ``target_height_m``."""
-    scale = source_focal_px / camera.fx if focal else nominal_width / camera.width
+                    target_height_m: float | None, focal: bool = True, height: bool = True) -> float:
+    """The isotropic resize factor ``(f_s / f_t)(h_s / h_t)``; ``height`` needs ``target_height_m``."""
+    scale = source_focal_px / camera.fx if focal else 1.0
     if height:
         if target_height_m is None or not target_height_m > 0:
             raise UserError("height alignment needs a positive camera_height (metres above the ground)")
@@ -71,15 +70,10 @@ def alignment_scale(camera: PinholeCamera, source_focal_px: float, source_height
 
 
 def plan_alignment(camera: PinholeCamera, source_focal_px: float, source_height_m: float,
-                   target_height_m: float | None, nominal_size: tuple[int, int], focal: bool = True,
-                   height: bool = True, multiple: int = 32,
+                   target_height_m: float | None, focal: bool = True, height: bool = True, multiple: int = 32,
                    max_size: tuple[int, int] | None = None) -> AlignmentPlan:
     """Crop, input size and network intrinsics for ``camera`` (see the module docstring for the rule)."""
-    if not (focal or height):
-        w, h = nominal_size
-        return AlignmentPlan(camera, (0, 0, camera.width, camera.height), (w, h), w / camera.width,
-                             camera.scaled(w, h))
-    s = alignment_scale(camera, source_focal_px, source_height_m, target_height_m, nominal_size[0], focal, height)
+    s = alignment_scale(camera, source_focal_px, source_height_m, target_height_m, focal, height)
     W = int(camera.width * s) // multiple * multiple
     H = int(camera.height * s) // multiple * multiple
     if max_size is not None:

@@ -18,8 +18,10 @@ from mono3d_ros.depth.model import DepthNet, PoseNet
 
 class PhotometricObjective(nn.Module):
     def __init__(self, height: int, width: int, smoothness: float = 1e-3, automask: bool = True,
-                 ssim_alpha: float = 0.85) -> None:
+                 ssim_alpha: float = 0.85, scales: tuple[int, ...] | None = None) -> None:
+        """``scales``: decoder scales that enter the loss (None: all the network outputs, as Monodepth2)."""
         super().__init__()
+        self.scales = scales
         self.warp = Warp(height, width)
         self.smoothness, self.automask, self.ssim_alpha = smoothness, automask, ssim_alpha
 
@@ -35,6 +37,8 @@ class PhotometricObjective(nn.Module):
         identity = [photometric_error(src, target, self.ssim_alpha) for src in sources.values()] \
             if self.automask else []
         disps = depth_net(target)
+        if self.scales is not None:
+            disps = {s: disps[s] for s in self.scales}
         total, photo_sum, kept = target.new_zeros(()), 0.0, 0.0
         for scale, disp in disps.items():
             disp_full = disp if scale == 0 else F.interpolate(disp, size=target.shape[-2:], mode="bilinear",

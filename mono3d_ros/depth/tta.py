@@ -58,6 +58,7 @@ class TTAConfig:
     selfsup_pseudo: bool = True
     reg_pseudo: bool = True
     adapt_selfsup: bool = True             # update the self-supervised branch with its photometric loss
+    photometric_scales: tuple[int, ...] = (0,)  # authors: (0, 1, 2, 3); full-resolution only is ~2x faster on CPU
     consistency: bool = True
     consistency_threshold: float = 0.4
     ema: bool = True
@@ -207,8 +208,7 @@ class DepthTTA:
         if p is None or p.camera.width != camera.width or p.camera.height != camera.height \
                 or not np.allclose(p.camera.K, camera.K):
             p = plan_alignment(camera, ck.source_focal_px, ck.source_camera_height_m, c.camera_height_m,
-                               ck.input_size, c.focal_alignment, c.height_alignment, ck.arch.stride,
-                               c.max_input_size)
+                               c.focal_alignment, c.height_alignment, ck.arch.stride, c.max_input_size)
             self._plan, self._objective = p, None
         return p
 
@@ -285,7 +285,7 @@ class DepthTTA:
     def _adapt_selfsup(self, frame: _Frame, sources: dict[int, torch.Tensor], stats: dict) -> None:
         if self._objective is None:
             W, H = frame.plan.input_size
-            self._objective = PhotometricObjective(H, W).to(self.device)
+            self._objective = PhotometricObjective(H, W, scales=self.config.photometric_scales).to(self.device)
         K = torch.as_tensor(frame.plan.net_camera.K, dtype=torch.float32, device=self.device)[None]
         self._train_mode(self.ss_depth, self.ss_pose)
         for _ in range(self.config.steps):
