@@ -3,12 +3,16 @@
 ``make("sensor_msgs/msg/Image", flavor, height=..., data=array)`` is the only place that knows how the two
 flavors differ: rosbags dataclasses need every field (nested messages, fixed-size arrays) and numpy
 arrays for numeric sequences; rclpy classes fill defaults themselves and take ``bytes`` fastest for
-``uint8[]`` (a numpy array is copied element by element, about 500x slower).
+``uint8[]`` (a numpy array is copied element by element, about 500x slower). rosbags does not know the
+default values written in .msg files, so its unset fields are zero/empty (a Quaternion's ``w`` too,
+where rclpy gives 1): set such fields explicitly.
 """
 from __future__ import annotations
 
 import importlib
+from collections import deque
 from functools import lru_cache
+from itertools import repeat
 from typing import Any, Callable
 
 import numpy as np
@@ -99,23 +103,62 @@ def _rosbags_converter(desc: tuple[Any, Any]) -> Callable[[Any], Any]:
 
 
 def make_many(msgtype: str, flavor: str = "rclpy", **columns: np.ndarray) -> list[Any]:
-    """One message per row of equally long 1-D ``columns`` (e.g. Points from ``x``, ``y``, ``z`` arrays)."""
+    """One message per row of equally long 1-D ``columns`` (e.g. Points from ``x``, ``y``, ``z`` arrays).
+
+    Meshes need tens of thousands of Points per marker, so when the columns give every field of a message
+    made only of numbers, the messages are filled column by column in C loops (``map``): for 41 000 Points
+    about 18 ms of CPU against 33 ms with rclpy's constructor and 63 ms with ``make`` per row, which is
+    what every other case falls back to.
+    """
     names = list(columns)
     lengths = {len(column) for column in columns.values()}
     if len(lengths) > 1:
         raise ValueError(f"columns {names} differ in length: {sorted(lengths)}")
-    rows = zip(*(np.asarray(column).tolist() for column in columns.values()))
+    values = [np.asarray(column).tolist() for column in columns.values()]
     if flavor == "rclpy":
-        cls = _rclpy_class(msgtype)
-        return [cls(**dict(zip(names, row))) for row in rows]
-    if flavor == "rosbags":
-        cls, converters = _rosbags_fields(msgtype)
-        unknown = set(names) - set(converters)
-        if unknown:
-            raise TypeError(f"{msgtype} has no field(s) {sorted(unknown)}")
-        defaults = {name: convert(None) for name, convert in converters.items() if name not in columns}
-        if any(not isinstance(value, (bool, int, float, str)) for value in defaults.values()):
-            build = _rosbags_builder(msgtype)  # mutable defaults (arrays, messages) must not be shared
-            return [build(dict(zip(names, row))) for row in rows]
-        return [cls(**defaults, **dict(zip(names, row))) for row in rows]
-    raise ValueError(f"unknown message flavor {flavor!r}; expected one of {FLAVORS}")
+        fill = _rclpy_column_filler(msgtype, tuple(names))
+    elif flavor == "rosbags":
+        fill = _rosbags_column_filler(msgtype, tuple(names))
+    else:
+        raise ValueError(f"unknown message flavor {flavor!r}; expected one of {FLAVORS}")
+    if fill is not None:
+        return fill(values)
+    return [make(msgtype, flavor, **dict(zip(names, row))) for row in zip(*values)]
+
+
+_NUMERIC_IDL_TYPES = {"double", "float", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64",
+                      "boolean", "octet"}
+
+
+@lru_cache(maxsize=None)
+def _rclpy_column_filler(msgtype: str, names: tuple[str, ...]) -> Callable[[list[list]], list[Any]] | None:
+    """Column-wise builder for a numbers-only rclpy message whose every field is given, else ``None``.
+
+    It fills the generated classes' ``_<field>`` slots directly (what their property setters do after
+    checking types); a self-check against the normal constructor guards against generator changes.
+    """
+    cls = _rclpy_class(msgtype)
+    field_types = cls.get_fields_and_field_types()
+    if set(names) != set(field_types) or not set(field_types.values()) <= _NUMERIC_IDL_TYPES:
+        return None
+    setters = [getattr(cls, f"_{name}").__set__ for name in names]
+    set_check_fields = cls._check_fields.__set__
+
+    def fill(values: list[list]) -> list[Any]:
+        messages = [cls.__new__(cls) for _ in range(len(values[0]))]
+        for setter, column in zip(setters, values):
+            deque(map(setter, messages, column), maxlen=0)
+        deque(map(set_check_fields, messages, repeat(False)), maxlen=0)
+        return messages
+
+    sample = [[1] for _ in names]
+    return fill if fill(sample)[0] == cls(**{name: 1 for name in names}) else None
+
+
+@lru_cache(maxsize=None)
+def _rosbags_column_filler(msgtype: str, names: tuple[str, ...]) -> Callable[[list[list]], list[Any]] | None:
+    """Positional builder for a rosbags message whose fields are all given in declaration order, else ``None``."""
+    cls, converters = _rosbags_fields(msgtype)
+    if names != tuple(converters):
+        return None
+    return lambda values: list(map(cls, *values))
