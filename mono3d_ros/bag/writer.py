@@ -12,6 +12,7 @@ from typing import Any, Sequence
 
 from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
@@ -44,7 +45,7 @@ def serialize(msg: Any, msgtype: str | None = None) -> bytes:
 class BagWriter:
     """Context manager around rosbags' Writer: ``writer.write(topic, stamp_ns, msg)`` adds topics on first use."""
 
-    def __init__(self, path: str | Path, storage: str = "mcap") -> None:
+    def __init__(self, path: str | Path, storage: str = "mcap", compress: bool = False) -> None:
         self.path = Path(path)
         if self.path.exists():
             raise UserError(f"output bag {self.path} already exists")
@@ -53,6 +54,8 @@ class BagWriter:
             raise UserError(f"unknown storage {storage!r} (use mcap or sqlite3)")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._writer = Writer(self.path, version=9, storage_plugin=plugin)
+        if compress:  # zstd-compressed MCAP chunks (storage compression), read transparently by rosbags/mcap
+            self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self._connections: dict[str, Connection] = {}
         self.counts: dict[str, int] = {}
 

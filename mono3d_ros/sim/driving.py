@@ -130,6 +130,6 @@ class DriveSimulator:
         if index in self.voxel_frames:
             front = cameras["camera"]
             voxels = voxelize([self.world.static, dynamic], self.world.solids + dynamic_solids, front.T_world_cam,
-                              front.camera, front.depth, np.random.default_rng([self.preset.seed, 2, index]))
+                              front.camera, front.depth)
         stamp = self.start_ns + int(round(index * 1e9 / self.preset.fps))
         return DriveFrame(index, stamp, T_wv, cameras, voxels)

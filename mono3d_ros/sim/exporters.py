@@ -13,4 +13,8 @@ def make_writer(fmt: str, sim: DriveSimulator, out: Path, drive: int):
         from mono3d_ros.sim.export_kitti import KittiWriter
 
         return KittiWriter(sim, out, drive=drive)
+    if fmt == "bag":
+        from mono3d_ros.sim.export_bag import DriveBagWriter
+
+        return DriveBagWriter(sim, out)
     raise UserError(f"format {fmt!r} is not available")

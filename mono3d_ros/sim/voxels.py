@@ -58,22 +58,29 @@ def grid_index(points_grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return ijk, inside
 
 
-def _surface_points(mesh: SceneMesh, lo: np.ndarray, hi: np.ndarray, density: float,
-                    rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Random points (area-weighted) and their labels on the faces whose bounds overlap [lo, hi]."""
+def _surface_points(mesh: SceneMesh, lo: np.ndarray, hi: np.ndarray, spacing: float,
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Points on a regular lattice (``spacing`` along the two edges at the vertex opposite the longest
+    edge) of the faces whose bounds overlap [lo, hi], and their labels.  A lattice, unlike random
+    sampling, leaves no holes in large flat faces."""
     tri = mesh.vertices[mesh.faces]
     overlap = ((tri.max(axis=1) >= lo) & (tri.min(axis=1) <= hi)).all(axis=1)
-    tri = tri[overlap]
-    labels = mesh.labels[overlap]
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    count = rng.poisson(area * density) + 1
+    tri, labels = tri[overlap].astype(np.float32), mesh.labels[overlap]
+    edge_len = np.linalg.norm(tri[:, [2, 0, 1]] - tri[:, [1, 2, 0]], axis=2)  # edge opposite vertex 0, 1, 2
+    apex = np.argmax(edge_len, axis=1)
+    order = np.stack([apex, (apex + 1) % 3, (apex + 2) % 3], axis=1)
+    tri = np.take_along_axis(tri, order[:, :, None], axis=1)
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    n1 = np.ceil(np.linalg.norm(e1, axis=1) / spacing).astype(np.int64) + 1
+    n2 = np.ceil(np.linalg.norm(e2, axis=1) / spacing).astype(np.int64) + 1
+    count = (n1 + 1) * (n2 + 1)
     face = np.repeat(np.arange(len(tri)), count)
-    a, b = rng.random((2, len(face)))
-    flip = a + b > 1
-    a[flip], b[flip] = 1 - a[flip], 1 - b[flip]
-    t = tri[face]
-    points = t[:, 0] + a[:, None] * (t[:, 1] - t[:, 0]) + b[:, None] * (t[:, 2] - t[:, 0])
-    return points, labels[face]
+    k = np.arange(len(face)) - np.repeat(np.cumsum(count) - count, count)
+    a = (k // (n2[face] + 1)) / n1[face]
+    b = (k % (n2[face] + 1)) / n2[face]
+    keep = a + b <= 1.0 + 1e-6
+    face, a, b = face[keep], a[keep, None].astype(np.float32), b[keep, None].astype(np.float32)
+    return tri[face, 0] + a * e1[face] + b * e2[face], labels[face]
 
 
 def _majority(flat_index: np.ndarray, labels: np.ndarray, size: int) -> np.ndarray:
@@ -91,35 +98,29 @@ def _majority(flat_index: np.ndarray, labels: np.ndarray, size: int) -> np.ndarr
 
 
 def voxelize(meshes: list[SceneMesh], solids: list[Solid], T_world_cam: np.ndarray, camera: PinholeCamera,
-             depth: np.ndarray, rng: np.random.Generator, density: float = 300.0) -> VoxelGrid:
+             depth: np.ndarray, spacing: float = 0.1) -> VoxelGrid:
     """Ground-truth voxel grid of the front camera at pose ``T_world_cam`` (optical -> world)."""
     T_world_grid = T_world_cam.copy()
     T_world_grid[:3, :3] = T_world_cam[:3, :3] @ R_CAM_GRID
-    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)]) * np.array(GRID_SHAPE)
-    corners = (GRID_ORIGIN + corners * VOXEL_SIZE) @ T_world_grid[:3, :3].T + T_world_grid[:3, 3]
-    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    T_grid_world = np.linalg.inv(T_world_grid)
+    lo, hi = GRID_ORIGIN, GRID_ORIGIN + np.array(GRID_SHAPE) * VOXEL_SIZE
     size = int(np.prod(GRID_SHAPE))
-    R_gw, t_gw = T_world_grid[:3, :3].T, -T_world_grid[:3, :3].T @ T_world_grid[:3, 3]
 
-    points, labels = zip(*[_surface_points(m, lo, hi, density, rng) for m in meshes if m.num_faces])
-    ijk, inside = grid_index(np.concatenate(points) @ R_gw.T + t_gw)
+    local = [m.transformed(T_grid_world) for m in meshes if m.num_faces]
+    points, labels = zip(*[_surface_points(m, lo, hi, spacing) for m in local])
+    ijk, inside = grid_index(np.concatenate(points))
     flat = np.ravel_multi_index(ijk[inside].T, GRID_SHAPE)
     grid = _majority(flat, np.concatenate(labels)[inside], size)
 
-    centres = voxel_centres_grid().reshape(-1, 3)
-    for solid in solids:
-        b = solid.world_bounds()
-        if (b[1] < lo).any() or (b[0] > hi).any():
-            continue
-        local = np.array([[x, y, z] for x in b[:, 0] for y in b[:, 1] for z in b[:, 2]]) @ R_gw.T + t_gw
-        i0 = np.clip(np.floor((local.min(0) - GRID_ORIGIN) / VOXEL_SIZE).astype(int), 0, GRID_SHAPE)
-        i1 = np.clip(np.ceil((local.max(0) - GRID_ORIGIN) / VOXEL_SIZE).astype(int), 0, GRID_SHAPE)
+    for solid in (s.transformed(T_grid_world) for s in solids):
+        b = solid.world_bounds()  # bounds in the grid frame
+        i0 = np.clip(np.floor((b[0] - GRID_ORIGIN) / VOXEL_SIZE).astype(int), 0, GRID_SHAPE)
+        i1 = np.clip(np.ceil((b[1] - GRID_ORIGIN) / VOXEL_SIZE).astype(int), 0, GRID_SHAPE)
         if (i1 <= i0).any():
             continue
         sub = np.stack(np.meshgrid(*[np.arange(a, c) for a, c in zip(i0, i1)], indexing="ij"), -1).reshape(-1, 3)
         flat_sub = np.ravel_multi_index(sub.T, GRID_SHAPE)
-        world = centres[flat_sub] @ T_world_grid[:3, :3].T + T_world_grid[:3, 3]
-        fill = solid.contains(world) & (grid[flat_sub] == 0)
+        fill = solid.contains(GRID_ORIGIN + (sub + 0.5) * VOXEL_SIZE) & (grid[flat_sub] == 0)
         grid[flat_sub[fill]] = solid.label
 
     fov, visible = visibility_masks(camera, depth)
@@ -127,14 +128,18 @@ def voxelize(meshes: list[SceneMesh], solids: list[Solid], T_world_cam: np.ndarr
 
 
 def visibility_masks(camera: PinholeCamera, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(fov, visible) masks of the grid for the front camera and its z-depth image (NaN = sky)."""
-    cam = grid_to_cam(voxel_centres_grid().reshape(-1, 3))
-    uv, z = camera.project(cam)
-    u, v = np.rint(uv[:, 0]), np.rint(uv[:, 1])
-    fov = (z > 0) & (u >= 0) & (u < camera.width) & (v >= 0) & (v < camera.height)
-    surface = np.full(len(z), np.inf)
-    ui, vi = u[fov].astype(np.int64), v[fov].astype(np.int64)
-    d = depth[vi, ui]
-    surface[fov] = np.where(np.isfinite(d), d, np.inf)
-    visible = fov & (z <= surface + VOXEL_SIZE * np.sqrt(3) / 2)
-    return fov.reshape(GRID_SHAPE), visible.reshape(GRID_SHAPE)
+    """(fov, visible) masks of the grid for the front camera and its z-depth image (NaN = sky).
+
+    The grid is axis-aligned with the camera, so u depends on (i, j) only and v on (i, k) only."""
+    x, y, z = (GRID_ORIGIN[a] + (np.arange(GRID_SHAPE[a]) + 0.5) * VOXEL_SIZE for a in range(3))
+    u = np.rint(camera.fx * -y[None, :] / x[:, None] + camera.cx)  # (I, J)
+    v = np.rint(camera.fy * -z[None, :] / x[:, None] + camera.cy)  # (I, K)
+    u_ok = (u >= 0) & (u < camera.width)
+    v_ok = (v >= 0) & (v < camera.height)
+    fov = u_ok[:, :, None] & v_ok[:, None, :]
+    ui = np.clip(u, 0, camera.width - 1).astype(np.int64)
+    vi = np.clip(v, 0, camera.height - 1).astype(np.int64)
+    surface = depth[vi[:, None, :], ui[:, :, None]]  # (I, J, K)
+    surface = np.where(np.isfinite(surface), surface, np.inf)
+    visible = fov & (x[:, None, None] <= surface + VOXEL_SIZE * np.sqrt(3) / 2)
+    return fov, visible
