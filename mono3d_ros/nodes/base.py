@@ -270,7 +270,7 @@ class PerceptionNode(Node):
             self._stats.frame_skipped("no_subscribers")
             return
         try:
-            frame = inputs.decode(paired, {i.name: i.kind for i in self.INPUTS})
+            frame = inputs.decode(paired, {i.name: i.kind for i in self.INPUTS}, self.params)
         except BadInput as bad:
             self._skip(bad.cause, str(bad))
             return

@@ -13,21 +13,24 @@ from mono3d_ros.camera import PinholeCamera
 from mono3d_ros.nodes.contract import BadInput, Frame
 from mono3d_ros.nodes.sync import IMAGE, Paired
 from msg_adapters.camera_info import camera_info_to_camera
+from msg_adapters.compressed import compressed_to_rgb8
 from msg_adapters.header import stamp_to_ns
 from msg_adapters.image import image_to_numpy, pixel_format, to_rgb8
+from msg_adapters.keypoints import pointcloud2_to_keypoints
 
 CAMERA_INFO = "camera_info"
 
 
-def decode(paired: Paired, extra_kinds: Mapping[str, str]) -> Frame:
-    """The checked frame of ``paired``; ``extra_kinds`` maps each extra input name to its kind."""
+def decode(paired: Paired, extra_kinds: Mapping[str, str], params: Mapping[str, Any]) -> Frame:
+    """The checked frame of ``paired``; ``extra_kinds`` maps each extra input name to its kind,
+    ``params`` are the node's parameters (some decoders need one, e.g. ``keypoint_layout``)."""
     msg = paired.parts[IMAGE]
     image = decode_image(msg)
     camera = decode_camera(paired.parts[CAMERA_INFO], image.shape[1], image.shape[0])
     extras = {}
     for name, kind in extra_kinds.items():
         if name in paired.parts:
-            extras[name] = DECODERS[kind](name, paired.parts[name], camera)
+            extras[name] = DECODERS[kind](name, paired.parts[name], camera, params)
     return Frame(image=image, camera=camera, stamp_ns=stamp_to_ns(msg.header.stamp),
                  frame_id=str(msg.header.frame_id), extras=extras)
 
@@ -59,12 +62,10 @@ def _raw_rgb(msg: Any) -> np.ndarray:
 
 
 def _compressed_rgb(msg: Any) -> np.ndarray:
-    from msg_adapters import compressed  # only nodes with image_transport=compressed need OpenCV's codecs
-
     if len(msg.data) == 0:
         raise BadInput("empty_image", "compressed image has no data")
     try:
-        return compressed.compressed_to_rgb8(msg)
+        return compressed_to_rgb8(msg)
     except ValueError as exc:
         raise BadInput("bad_image", f"compressed image cannot be decoded: {exc}") from None
 
@@ -81,7 +82,7 @@ def decode_camera(msg: Any, width: int, height: int) -> PinholeCamera:
     return camera
 
 
-def _mono8(name: str, msg: Any, camera: PinholeCamera) -> np.ndarray:
+def _mono8(name: str, msg: Any, camera: PinholeCamera, params: Mapping[str, Any]) -> np.ndarray:
     if msg.encoding not in ("mono8", "8UC1"):
         raise BadInput(f"{name}_encoding", f"{name} must be mono8, got {msg.encoding!r}")
     try:
@@ -94,13 +95,16 @@ def _mono8(name: str, msg: Any, camera: PinholeCamera) -> np.ndarray:
     return pixels
 
 
-def _keypoints(name: str, msg: Any, camera: PinholeCamera) -> Any:
-    from msg_adapters import keypoints
-
+def _keypoints(name: str, msg: Any, camera: PinholeCamera, params: Mapping[str, Any]) -> np.ndarray:
+    """(persons, joints, 3) u v score; non-finite values are bad input, out-of-image ones are kept
+    (a joint may legitimately lie outside the image) for the algorithm to weigh by score."""
     try:
-        return keypoints.cloud_to_keypoints(msg)
+        keypoints = pointcloud2_to_keypoints(msg, params["keypoint_layout"])
     except ValueError as exc:
         raise BadInput(f"bad_{name}", f"{name} cloud does not follow the keypoint convention: {exc}") from None
+    if not np.isfinite(keypoints).all():
+        raise BadInput(f"non_finite_{name}", f"{name} hold NaN or infinite values")
+    return keypoints
 
 
-DECODERS: dict[str, Callable[[str, Any, PinholeCamera], Any]] = {"mono8": _mono8, "keypoints": _keypoints}
+DECODERS: dict[str, Callable[[str, Any, PinholeCamera, Mapping[str, Any]], Any]] = {"mono8": _mono8, "keypoints": _keypoints}

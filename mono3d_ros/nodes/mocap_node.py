@@ -10,13 +10,15 @@ from __future__ import annotations
 
 from typing import Any, Sequence
 
-from geometry_msgs.msg import PoseArray
+import numpy as np
+from geometry_msgs.msg import Pose, PoseArray
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from mono3d_ros.nodes.base import Input, Output, Param, PerceptionNode, run_node
-from mono3d_ros.nodes.contract import MocapResult
+from mono3d_ros.nodes.contract import Mesh, MocapResult
+from msg_adapters.markers import delete_all_marker, marker_array, sphere_list_marker, triangle_list_marker
 
 
 class MocapNode(PerceptionNode):
@@ -42,12 +44,37 @@ class MocapNode(PerceptionNode):
     )
 
     def to_messages(self, result: MocapResult, header: Header) -> dict[str, Any]:
-        from msg_adapters.markers import joints_to_pose_array, mocap_markers, mesh_marker
-
-        messages = {"markers": mocap_markers(result, header), "joints": joints_to_pose_array(result.joints, header)}
+        markers = [delete_all_marker(header)]
+        markers += [_mesh_marker(body, header, "body", i) for i, body in enumerate(result.bodies)]
+        if result.scene_region is not None:
+            markers.append(_mesh_marker(result.scene_region, header, "scene_region", 0))
+        if result.contacts is not None and len(result.contacts):
+            markers.append(sphere_list_marker(result.contacts, CONTACT_DIAMETER_M, CONTACT_COLOUR, header, "contacts"))
+        messages = {"markers": marker_array(markers), "joints": _pose_array(result.joints, header)}
         if result.scene_mesh is not None:
-            messages["scene_mesh"] = mesh_marker(result.scene_mesh, header)
+            messages["scene_mesh"] = _mesh_marker(result.scene_mesh, header, "scene", 0)
         return messages
+
+
+CONTACT_DIAMETER_M = 0.03
+CONTACT_COLOUR = (1.0, 0.2, 0.2, 1.0)
+BODY_COLOUR = (0.55, 0.75, 1.0, 1.0)
+
+
+def _mesh_marker(mesh: Mesh, header: Header, ns: str, marker_id: int) -> Any:
+    colors = BODY_COLOUR if mesh.colors is None else mesh.colors
+    return triangle_list_marker(mesh.vertices, mesh.faces, colors, header, ns, marker_id)
+
+
+def _pose_array(joints: Sequence[np.ndarray], header: Header) -> PoseArray:
+    """Every joint of every person, in person order, as a position with identity orientation."""
+    msg = PoseArray(header=header)
+    for person in joints:
+        for x, y, z in np.asarray(person, dtype=float).reshape(-1, 3):
+            pose = Pose()
+            pose.position.x, pose.position.y, pose.position.z = float(x), float(y), float(z)
+            msg.poses.append(pose)
+    return msg
 
 
 def main(args: Sequence[str] | None = None) -> None:

@@ -10,12 +10,15 @@ from __future__ import annotations
 
 from typing import Any, Sequence
 
+import numpy as np
 from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import Header, MultiArrayDimension, UInt8MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from mono3d_ros.nodes.base import Input, Output, Param, PerceptionNode, run_node
 from mono3d_ros.nodes.contract import OccupancyResult
+from mono3d_ros.labels import SSC_CLASSES, SSC_PALETTE
+from msg_adapters.markers import cube_list_marker, delete_all_marker, marker_array
 from msg_adapters.pointcloud2 import xyz_to_pointcloud2
 
 
@@ -38,11 +41,20 @@ class OccupancyNode(PerceptionNode):
     )
 
     def to_messages(self, result: OccupancyResult, header: Header) -> dict[str, Any]:
-        from msg_adapters.markers import voxel_markers
-
         return {"voxels": xyz_to_pointcloud2(result.centres, header, label=result.labels, density=result.density),
                 "grid": grid_message(result),
-                "markers": voxel_markers(result, header)}
+                "markers": class_markers(result, header)}
+
+
+def class_markers(result: OccupancyResult, header: Header) -> Any:
+    """DELETEALL (classes gone from the new grid disappear), then one CUBE_LIST per class present."""
+    markers = [delete_all_marker(header)]
+    for label in np.unique(result.labels):
+        palette = SSC_PALETTE[label] if label < len(SSC_PALETTE) else np.array([255, 255, 255], np.uint8)
+        name = SSC_CLASSES[label] if label < len(SSC_CLASSES) else f"class_{label}"
+        markers.append(cube_list_marker(result.centres[result.labels == label], result.voxel_size, palette,
+                                        header, ns=name, marker_id=int(label)))
+    return marker_array(markers)
 
 
 def grid_message(result: OccupancyResult) -> UInt8MultiArray:
@@ -54,7 +66,7 @@ def grid_message(result: OccupancyResult) -> UInt8MultiArray:
     msg.layout.dim = [MultiArrayDimension(label=f"{axis} min={origin:.4f} voxel={result.voxel_size:.4f}",
                                           size=int(size), stride=int(stride * size))
                       for axis, origin, size, stride in zip("xyz", result.origin, labels.shape, strides)]
-    msg.data = labels.astype("uint8", copy=False).tobytes()
+    msg.data = labels.astype(np.uint8, copy=False).tobytes()
     return msg
 
 
