@@ -20,10 +20,13 @@ POINTFIELD_DTYPES: dict[int, np.dtype] = {
     5: np.dtype("i4"), 6: np.dtype("u4"), 7: np.dtype("f4"), 8: np.dtype("f8"),
 }
 _DATATYPES: dict[np.dtype, int] = {dtype: code for code, dtype in POINTFIELD_DTYPES.items()}
+_MAX_POINT_STEP = 2**31 - 1  # numpy item sizes are C ints
 
 
 def fields_to_dtype(fields: Any, point_step: int, is_bigendian: bool = False) -> np.dtype:
     """Structured dtype (item size ``point_step``) of a list of PointFields; ``ValueError`` if inconsistent."""
+    if point_step > _MAX_POINT_STEP:
+        raise ValueError(f"PointCloud2 point_step {point_step} exceeds {_MAX_POINT_STEP} bytes")
     names, formats, offsets = [], [], []
     for field in fields:
         name, offset, datatype, count = str(field.name), int(field.offset), int(field.datatype), int(field.count)

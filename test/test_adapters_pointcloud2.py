@@ -110,6 +110,8 @@ def good_message() -> SimpleNamespace:
     (lambda m: setattr(m, "row_step", 7), "row_step 7 is smaller"),
     (lambda m: setattr(m, "data", bytes(9)), "expected height\\*row_step"),
     (lambda m: setattr(m, "point_step", 0), "point_step must be positive"),
+    (lambda m: setattr(m, "point_step", 2**32 - 1), "exceeds"),
+    (lambda m: setattr(m.fields[0], "count", 2**31), "beyond point_step"),
 ])
 def test_bad_clouds_raise_value_error(edit, message: str) -> None:
     msg = good_message()
