@@ -1,0 +1,159 @@
+"""Short motions in a room: keyframed joint rotations and root paths, rested on the furniture frame by frame.
+
+``sit`` (sofa by default): stand in front of it, crouch, sit down, rest.  ``lie`` (bed): stand at its side,
+sit on the edge, lie back with the head towards the headboard.  ``lean`` (table): bend over the table until
+the hands rest on it.  ``walk``: cross the room towards the camera.  Keyframes are interpolated with a
+smoothstep; the pelvis height of every frame comes from :mod:`mono3d_ros.sim.indoor_settle`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from mono3d_ros.sim import indoor_poses as poses
+from mono3d_ros.sim.indoor_config import MOTIONS, MotionConfig
+from mono3d_ros.sim.indoor_people import PosedBody, Poser, body_rotation
+from mono3d_ros.sim.indoor_scene import Furniture, IndoorScene
+from mono3d_ros.sim.indoor_settle import fit_blend, settle_height, supports_of
+
+DEFAULT_TARGET = {"sit": "sofa", "lie": "bed", "lean": "table", "walk": "sofa"}
+
+
+@dataclass(frozen=True)
+class Keyframe:
+    t: float  # in [0, 1] of the sequence
+    xy: np.ndarray  # pelvis position on the floor plane
+    yaw: float  # facing direction angle
+    tilt: float  # pitch about the body's left-right axis
+    pose: np.ndarray  # (19, 3) joint axis-angles
+
+
+def _yaw(direction: np.ndarray) -> float:
+    return float(np.arctan2(direction[1], direction[0]))
+
+
+def _smoothstep(x: float) -> float:
+    return x * x * (3.0 - 2.0 * x)
+
+
+def interpolate(keys: list[Keyframe], t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(room rotation (3, 3), pelvis xy, pose) at time ``t`` in [0, 1]."""
+    if t <= keys[0].t:
+        a = b = keys[0]
+        w = 0.0
+    else:
+        i = max(k for k in range(len(keys)) if keys[k].t <= t)
+        a, b = keys[i], keys[min(i + 1, len(keys) - 1)]
+        w = 0.0 if b.t <= a.t else _smoothstep(min(1.0, (t - a.t) / (b.t - a.t)))
+    rotations = Rotation.from_matrix([body_rotation(a.yaw, a.tilt), body_rotation(b.yaw, b.tilt)])
+    R = Slerp([0.0, 1.0], rotations)([w]).as_matrix()[0]
+    return R, (1 - w) * a.xy + w * b.xy, poses.blend(a.pose, b.pose, w)
+
+
+def _along(item: Furniture) -> tuple[np.ndarray, float]:
+    """(facing, half extent of the footprint along the facing)."""
+    facing = item.facing / np.linalg.norm(item.facing)
+    half = 0.5 * np.abs((item.footprint[1] - item.footprint[0]) @ facing)
+    return facing, float(half)
+
+
+class MotionBuilder:
+    """Builds the posed body of every frame of one motion for one person."""
+
+    def __init__(self, scene: IndoorScene, room: tuple[float, float], poser: Poser, betas: np.ndarray,
+                 cfg: MotionConfig, rng: np.random.Generator) -> None:
+        if cfg.motion not in MOTIONS:
+            raise ValueError(f"unknown motion {cfg.motion!r}; expected one of {MOTIONS}")
+        self.scene, self.room, self.poser, self.betas, self.cfg, self.rng = scene, room, poser, betas, cfg, rng
+        self.supports = supports_of(scene.furniture, room, cfg.sink)
+
+    def _rest(self, R: np.ndarray, xy: np.ndarray, pose: np.ndarray) -> np.ndarray:
+        """Body vertices for rotation ``R`` and pose at pelvis (xy, 0)."""
+        return self.poser.pose(self.betas, R, np.array([xy[0], xy[1], 0.0]), pose).vertices
+
+    def body(self, R: np.ndarray, xy: np.ndarray, pose: np.ndarray) -> PosedBody:
+        """The posed body rested on its supports."""
+        z = settle_height(self._rest(R, xy, pose), self.supports)
+        return self.poser.pose(self.betas, R, np.array([xy[0], xy[1], z]), pose)
+
+    def _support_index(self, item: Furniture) -> int:
+        return 1 + [f for f in self.scene.furniture if f.name != "shelf"].index(item)
+
+    def frames(self, target: Furniture | None = None, walk_offset: float = 0.0) -> list[PosedBody]:
+        n = self.cfg.frames
+        times = np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(1)
+        if self.cfg.motion == "walk":
+            return self._walk(times, walk_offset)
+        target = self.scene.get(DEFAULT_TARGET[self.cfg.motion]) if target is None else target
+        keys = {"sit": self._sit_keys, "lie": self._lie_keys, "lean": self._lean_keys}[self.cfg.motion](target)
+        return [self.body(*interpolate(keys, float(t))) for t in times]
+
+    def _hold(self) -> float:
+        return 1.0 - float(np.clip(self.cfg.settle_fraction, 0.0, 0.8))
+
+    def _sit_keys(self, seat: Furniture) -> list[Keyframe]:
+        facing, half = _along(seat)
+        side = np.array([-facing[1], facing[0]])
+        lateral = 0.5 * abs((seat.footprint[1] - seat.footprint[0]) @ side) - 0.35
+        offset = side * self.rng.uniform(-1, 1) * max(0.0, lateral)
+        seat_xy = seat.centre + facing * (half - 0.3) + offset  # knees clear the front edge
+        start = seat.centre + facing * (half + self.cfg.approach + 0.15) + offset
+        yaw, end = _yaw(facing), self._hold()
+        R = body_rotation(yaw)
+        knee = fit_blend(lambda w: self._rest(R, seat_xy, poses.seated(1.57 - 0.9 * w, self.cfg.recline)),
+                         self.supports, self._support_index(seat))
+        final = poses.seated(1.57 - 0.9 * knee, self.cfg.recline)
+        return [Keyframe(0.0, start, yaw, 0.0, poses.stand()),
+                Keyframe(0.2 * end, start, yaw, 0.0, poses.crouch(0.3)),
+                Keyframe(0.55 * end, 0.5 * (start + seat_xy), yaw, 0.0, poses.crouch(1.0)),
+                Keyframe(end, seat_xy, yaw, 0.0, final)]
+
+    def _lie_keys(self, bed: Furniture) -> list[Keyframe]:
+        room_centre = 0.5 * np.array(self.room)
+        out = np.array([np.sign(room_centre[0] - bed.centre[0]) or 1.0, 0.0])
+        half_width = 0.5 * abs((bed.footprint[1] - bed.footprint[0]) @ out)
+        edge = bed.centre + out * half_width
+        head_end = bed.centre - bed.facing * 0.5 * abs((bed.footprint[1] - bed.footprint[0]) @ bed.facing)
+        lie_xy = head_end + bed.facing * 0.95
+        end, yaw_out, yaw_lie = self._hold(), _yaw(out), _yaw(bed.facing)
+        sit_xy = edge - out * 0.22 + bed.facing * 0.1
+        start = edge + out * (self.cfg.approach + 0.15) + bed.facing * 0.1
+        return [Keyframe(0.0, start, yaw_out, 0.0, poses.stand()),
+                Keyframe(0.2 * end, 0.5 * (start + sit_xy), yaw_out, 0.0, poses.crouch(0.9)),
+                Keyframe(0.4 * end, sit_xy, yaw_out, 0.0, poses.seated()),
+                Keyframe(0.7 * end, 0.5 * (sit_xy + lie_xy), _yaw(out + bed.facing), -0.9,
+                         poses.seated(knee=1.0, recline=0.3)),
+                Keyframe(end, lie_xy, yaw_lie, -np.pi / 2, poses.lying())]
+
+    def _lean_keys(self, table: Furniture) -> list[Keyframe]:
+        facing, half = _along(table)
+        along = 0.5 * (table.footprint[1, 1] - table.footprint[0, 1])  # the chair is at the -y end
+        xy = table.centre - facing * (half + 0.3) + np.array([0.0, along - 0.2])
+        yaw, end = _yaw(facing), self._hold()
+
+        def lean(w: float) -> np.ndarray:
+            return self._rest(body_rotation(yaw, 0.6 * w), xy, poses.leaning(w))
+
+        amount = fit_blend(lean, self.supports, self._support_index(table))
+        return [Keyframe(0.0, xy - facing * self.cfg.approach, yaw, 0.0, poses.stand()),
+                Keyframe(0.35 * end, xy, yaw, 0.0, poses.stand()),
+                Keyframe(end, xy, yaw, 0.6 * amount, poses.leaning(amount))]
+
+    def _walk(self, times: np.ndarray, offset: float) -> list[PosedBody]:
+        sofa = self.scene.get("sofa")
+        facing, half = _along(sofa)
+        start = sofa.centre + facing * (half + 0.6) + np.array([offset, 0.0])
+        duration = (len(times) - 1) / self.cfg.fps if len(times) > 1 else 0.0
+        heading = np.array([0.25, 0.0]) + facing  # towards the camera, slightly sideways
+        heading /= np.linalg.norm(heading)
+        yaw = _yaw(heading)
+        R = body_rotation(yaw)
+        bodies = []
+        for t in times:
+            distance = self.cfg.walk_speed * duration * t
+            phase = 2 * np.pi * distance / 1.3  # one gait cycle per 1.3 m
+            bodies.append(self.body(R, start + heading * distance, poses.walk(phase)))
+        return bodies
+
