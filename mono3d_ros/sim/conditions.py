@@ -29,7 +29,7 @@ CONDITIONS: dict[str, Condition] = {
         sky_zenith_rgb=_v(0.12, 0.12, 0.3), sky_horizon_rgb=_v(0.8, 0.42, 0.2), exposure=1.4,
         noise_sigma=0.006, shot_noise=0.0005), headlights=True, street_lights=True),
     "night": Condition("night", Lighting(
-        sun_rgb=_v(0.0, 0.0, 0.0), ambient_rgb=_v(0.012, 0.014, 0.02), sky_zenith_rgb=_v(0.003, 0.004, 0.01),
+        sun_rgb=_v(0.0, 0.0, 0.0), ambient_rgb=_v(0.004, 0.005, 0.008), sky_zenith_rgb=_v(0.003, 0.004, 0.01),
         sky_horizon_rgb=_v(0.02, 0.018, 0.02), shadows=False, exposure=2.2, noise_sigma=0.012,
         shot_noise=0.003), headlights=True, street_lights=True),
     "rain": Condition("rain", Lighting(

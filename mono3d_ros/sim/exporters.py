@@ -13,6 +13,10 @@ def make_writer(fmt: str, sim: DriveSimulator, out: Path, drive: int):
         from mono3d_ros.sim.export_kitti import KittiWriter
 
         return KittiWriter(sim, out, drive=drive)
+    if fmt == "sscbench":
+        from mono3d_ros.sim.export_sscbench import SscbenchWriter
+
+        return SscbenchWriter(sim, out, drive=drive)
     if fmt == "bag":
         from mono3d_ros.sim.export_bag import DriveBagWriter
 

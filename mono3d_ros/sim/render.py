@@ -123,7 +123,7 @@ class PointLight:
 class Lighting:
     """Sun + ambient + sky + fog + sensor model (all colours linear RGB)."""
 
-    sun_direction: np.ndarray = field(default_factory=lambda: np.array([0.4, 0.3, 0.86]))  # towards the sun
+    sun_direction: np.ndarray = field(default_factory=lambda: np.array([0.45, 0.55, 0.7]))  # towards the sun
     sun_rgb: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.95, 0.85]))
     ambient_rgb: np.ndarray = field(default_factory=lambda: np.array([0.35, 0.38, 0.45]))
     sky_zenith_rgb: np.ndarray = field(default_factory=lambda: np.array([0.18, 0.35, 0.75]))
