@@ -38,9 +38,10 @@ def pointcloud2_to_keypoints(msg: Any, layout_name: str = "coco17") -> np.ndarra
     """
     joints = len(layout(layout_name))
     points = pointcloud2_to_numpy(msg)
-    missing = [name for name in KEYPOINT_DTYPE.names if name not in (points.dtype.names or ())]
-    if missing:
-        raise ValueError(f"keypoint PointCloud2 lacks field(s) {missing}")
+    unusable = [name for name in KEYPOINT_DTYPE.names
+                if name not in (points.dtype.names or ()) or points.dtype[name].shape]
+    if unusable:
+        raise ValueError(f"keypoint PointCloud2 lacks scalar field(s) {unusable}")
     joint = points["joint"].astype(np.int64)
     if joint.size and (joint.min() < 0 or joint.max() >= joints):
         raise ValueError(f"keypoint joint index {int(joint.max())} out of range for layout {layout_name} "

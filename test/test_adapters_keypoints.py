@@ -54,8 +54,11 @@ def test_sparse_cloud_from_another_publisher() -> None:
 def test_bad_keypoint_clouds() -> None:
     with pytest.raises(ValueError, match="out of range for layout coco17"):
         pointcloud2_to_keypoints(keypoints_to_pointcloud2(random_keypoints(1, 25)), "coco17")
-    with pytest.raises(ValueError, match="lacks field"):
+    with pytest.raises(ValueError, match="lacks scalar field"):
         pointcloud2_to_keypoints(numpy_to_pointcloud2(np.zeros(3, [("u", "f4"), ("v", "f4")])))
+    with pytest.raises(ValueError, match=r"lacks scalar field\(s\) \['u'\]"):
+        pointcloud2_to_keypoints(numpy_to_pointcloud2(np.zeros(3, [("u", "f4", (2,)), ("v", "f4"), ("score", "f4"),
+                                                                   ("person", "u2"), ("joint", "u2")])))
     with pytest.raises(ValueError, match="unknown keypoint layout"):
         pointcloud2_to_keypoints(keypoints_to_pointcloud2(random_keypoints(1, 17)), "halpe")
     with pytest.raises(ValueError, match="persons, joints, 3"):
