@@ -201,6 +201,12 @@ class DepthTTA:
             raise UserError(f"{path} does not fit these depth checkpoints ({str(exc).splitlines()[0][:120]})") from None
         self.frames_adapted = int(data.get("frames_adapted", 0))
 
+    def set_camera_height(self, height_m: float | None) -> None:
+        """New target camera height (a parameter change): the next frame gets a new alignment and pair."""
+        self.config.camera_height_m = height_m
+        self._plan = None
+        self._run.clear()
+
     # ---------------------------------------------------------------------------------------------- frames
     def _plan_for(self, camera: PinholeCamera) -> AlignmentPlan:
         c, ck = self.config, self.sup_ckpt

@@ -1,0 +1,228 @@
+"""``mono3d bench depth``: the depth-TTA ablation on shifted simulated domains (issue 4 "must show").
+
+For every ``--domain`` (a simulator preset plus overrides) it renders ``--frames`` consecutive frames with
+dense ground-truth depth, then runs each ablation row as one :class:`~mono3d_ros.depth.tta.DepthTTA`
+configuration from the source weights and reports absRel, sqRel, RMSE, RMSE log, delta1-3 without median
+scaling (and absRel/delta1 with it).  Then a continual run of the full method over all shifted domains in
+sequence and back on a source-domain drive (forgetting check, accumulated-RMSE plot as thesis fig. 6.6), and
+the speed of adapt+predict against plain inference on the source-domain frames.
+
+Ground truth: the simulator's dense z-depth (sky = NaN) within 1e-3..80 m, compared at the image resolution
+where the node publishes (pixels outside the scale-alignment crop have no prediction; ``coverage`` says how
+many GT pixels were predicted).
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from mono3d_ros.bench.report import add_json_argument, emit
+from mono3d_ros.camera import PinholeCamera
+from mono3d_ros.depth.checkpoint import DepthCheckpoint, load_checkpoint
+from mono3d_ros.depth.metrics import METRIC_NAMES, MetricMean, evaluate_depth
+from mono3d_ros.depth.tta import DepthTTA, TTAConfig
+from mono3d_ros.errors import UserError
+
+WEIGHTS = Path(__file__).resolve().parent.parent / "weights"
+DEFAULT_DOMAINS = ("ddad,seed=101", "waymo,condition=dusk,seed=102",
+                   "source,focal=260,camera_height=1.2,condition=rain,seed=103")
+SOURCE_DOMAIN = "source,seed=100"
+
+#: ablation rows (thesis table 6.x order): name -> TTAConfig overrides
+ROWS: dict[str, dict] = {
+    "supervised_source": dict(adapt=False, focal_alignment=False, height_alignment=False),
+    "focal_alignment": dict(adapt=False, height_alignment=False),
+    "scale_alignment": dict(adapt=False),
+    "naive_selfsup": dict(reg_pseudo=False, consistency=False, ema=False),
+    "reg_pseudo": dict(selfsup_pseudo=False, adapt_selfsup=False, consistency=False, ema=False),
+    "both_pseudo": dict(consistency=False, ema=False),
+    "consistency": dict(ema=False),
+    "full": dict(),
+}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--sup", type=Path, default=WEIGHTS / "depth_sup_lite.pt", help="supervised checkpoint")
+    parser.add_argument("--selfsup", type=Path, default=WEIGHTS / "depth_selfsup_lite.pt",
+                        help="self-supervised checkpoint (with pose)")
+    parser.add_argument("--domain", action="append", default=None, metavar="PRESET[,key=value...]",
+                        help="shifted domain: simulator preset and overrides (focal, camera_height, condition, "
+                             f"seed, width, height, ...); repeatable; default: {' / '.join(DEFAULT_DOMAINS)}")
+    parser.add_argument("--source-domain", default=SOURCE_DOMAIN, help="source-domain drive for the forgetting check")
+    parser.add_argument("--frames", type=int, default=200, help="consecutive frames per domain")
+    parser.add_argument("--rows", default=",".join(ROWS), help="comma-separated ablation rows to run")
+    parser.add_argument("--lr", type=float, default=1e-5)
+    parser.add_argument("--steps", type=int, default=1)
+    parser.add_argument("--delayed", action="store_true", help="(t-1, t, t+1) pairing instead of (t-1, t)")
+    parser.add_argument("--speed-frames", type=int, default=50)
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--plot", type=Path, default=Path("out/bench_depth_accumulated_rmse.png"))
+    add_json_argument(parser)
+
+
+@dataclass
+class Domain:
+    name: str
+    camera: PinholeCamera
+    camera_height: float
+    frames: list[tuple[np.ndarray, np.ndarray, int]]  # rgb, dense depth, stamp
+
+
+def parse_domain(spec: str):
+    """``preset[,key=value...]`` -> DrivePreset (values typed by the preset's fields)."""
+    from mono3d_ros.sim.presets import DrivePreset, make_preset
+
+    name, *pairs = [p.strip() for p in spec.split(",") if p.strip()]
+    types = {f.name: f.type for f in fields(DrivePreset)}
+    overrides = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or key not in types:
+            raise UserError(f"bad domain override {pair!r} in {spec!r} (fields: {', '.join(sorted(types))})")
+        kind = str(types[key])
+        try:
+            overrides[key] = (float(value) if "float" in kind else int(value) if "int" in kind
+                              else value.lower() in ("1", "true", "yes") if "bool" in kind else value)
+        except ValueError:
+            raise UserError(f"domain override {pair!r}: {value!r} is not a {kind}") from None
+    return make_preset(name, **overrides)
+
+
+def render(spec: str, frames: int) -> Domain:
+    from mono3d_ros.sim.driving import DriveSimulator
+
+    preset = parse_domain(spec)
+    sim = DriveSimulator(preset, frames, camera_names=("camera",), lidar=False)
+    out = []
+    for f in sim:
+        cf = f.cameras["camera"]
+        out.append((cf.rgb, cf.depth, f.stamp_ns))
+    return Domain(spec, preset.camera(), preset.camera_height, out)
+
+
+def run_domain(tta: DepthTTA, domain: Domain, curve: list[float] | None = None) -> tuple[MetricMean, MetricMean]:
+    """Feed the domain's frames to ``tta``; per-frame metrics without and with median scaling."""
+    raw, med = MetricMean(), MetricMean()
+    tta.set_camera_height(domain.camera_height)
+    results = [tta.process(rgb, domain.camera, stamp) for rgb, _, stamp in domain.frames]
+    results.append(tta.flush())
+    by_stamp = {r.stamp_ns: r for r in results if r is not None}
+    for _, gt, stamp in domain.frames:
+        r = by_stamp[stamp]
+        m = evaluate_depth(r.depth, gt)
+        raw.add(m)
+        med.add(evaluate_depth(r.depth, gt, median_scaling=True))
+        if curve is not None and m is not None:
+            curve.append(m["rmse"])
+    return raw, med
+
+
+def _plot(curves: dict[str, list[float]], boundaries: list[tuple[int, str]], path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for label, values in curves.items():
+        ax.plot(np.cumsum(values), label=label)
+    for x, name in boundaries:
+        ax.axvline(x, color="grey", lw=0.5)
+        ax.text(x, ax.get_ylim()[1] * 0.95, name.split(",")[0], fontsize=7, rotation=90, va="top")
+    ax.set_xlabel("frame (continual run)")
+    ax.set_ylabel("accumulated RMSE (m)")
+    ax.legend()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _speed(sup: DepthCheckpoint, selfsup: DepthCheckpoint, base: TTAConfig, domain: Domain, n: int
+           ) -> dict[str, float]:
+    """Median per-frame ms of adapt+predict and plain inference, interleaved frame by frame in one run."""
+    adapt, plain = DepthTTA(base, sup, selfsup), DepthTTA(replace(base, adapt=False), sup, None)
+    for t in (adapt, plain):
+        t.set_camera_height(domain.camera_height)
+    ta, tp = [], []
+    for rgb, _, stamp in domain.frames[:n]:
+        t0 = time.perf_counter()
+        adapt.process(rgb, domain.camera, stamp)
+        t1 = time.perf_counter()
+        plain.process(rgb, domain.camera, stamp)
+        ta.append(t1 - t0)
+        tp.append(time.perf_counter() - t1)
+    a, p = float(np.median(ta[2:] or ta)) * 1e3, float(np.median(tp[2:] or tp)) * 1e3
+    W, H = adapt._plan.input_size
+    return {"speed_input": f"{W}x{H}", "adapt_predict_ms_median": a, "inference_ms_median": p, "ratio": a / p}
+
+
+def run(args: argparse.Namespace) -> int:
+    torch.set_num_threads(max(1, args.threads))
+    rows = [r.strip() for r in args.rows.split(",") if r.strip()]
+    unknown = set(rows) - set(ROWS)
+    if unknown:
+        raise UserError(f"unknown row(s) {', '.join(sorted(unknown))} (choose from {', '.join(ROWS)})")
+    if args.frames < 2:
+        raise UserError("--frames must be at least 2")
+    sup, selfsup = load_checkpoint(args.sup), load_checkpoint(args.selfsup)
+    base = TTAConfig(lr=args.lr, steps=args.steps, delayed=args.delayed)
+    specs = args.domain or list(DEFAULT_DOMAINS)
+    print(f"rendering {len(specs)} shifted domains + source, {args.frames} frames each", flush=True)
+    domains = [render(s, args.frames) for s in specs]
+    source = render(args.source_domain, args.frames)
+
+    table, flat = [], {}
+    for d in domains:
+        for row in rows:
+            tta = DepthTTA(replace(base, **ROWS[row]), sup, selfsup if ROWS[row].get("adapt", True) else None)
+            raw, med = run_domain(tta, d)
+            m, mm = raw.mean(), med.mean()
+            table.append({"domain": d.name, "row": row, **{k: m[k] for k in METRIC_NAMES},
+                          "abs_rel_med": mm["abs_rel"], "a1_med": mm["a1"], "coverage": m["coverage"]})
+            for k in METRIC_NAMES:
+                flat[f"{d.name}.{row}.{k}"] = m[k]
+                flat[f"{d.name}.{row}.{k}_median_scaled"] = mm[k]
+            print(f"  {d.name} {row}: abs_rel {m['abs_rel']:.4f}", flush=True)
+
+    checks = []
+    for d in domains:
+        got = {r["row"]: r["abs_rel"] for r in table if r["domain"] == d.name}
+        if {"full", "scale_alignment"} <= got.keys():
+            checks.append((f"{d.name}: full < scale alignment (absRel)", got["full"] < got["scale_alignment"]))
+        if {"supervised_source", "scale_alignment"} <= got.keys():
+            cut = 1 - got["scale_alignment"] / got["supervised_source"]
+            flat[f"{d.name}.scale_alignment_abs_rel_cut"] = cut
+            checks.append((f"{d.name}: scale alignment cuts absRel by {cut:.0%} (>= 40 %)", cut >= 0.4))
+
+    # continual run: all shifted domains, then the source domain, never reset
+    full, sa = DepthTTA(base, sup, selfsup), DepthTTA(replace(base, **ROWS["scale_alignment"]), sup, None)
+    curves: dict[str, list[float]] = {"full (continual)": [], "scale alignment only": []}
+    boundaries = []
+    for d in domains + [source]:
+        boundaries.append((len(curves["full (continual)"]), d.name))
+        after, _ = run_domain(full, d, curves["full (continual)"])
+        reference, _ = run_domain(sa, d, curves["scale alignment only"])
+    src_after, src_ref = after.mean()["abs_rel"], reference.mean()["abs_rel"]
+    change = src_after / src_ref - 1
+    flat |= {"continual.source_abs_rel_after": src_after, "continual.source_abs_rel_unadapted": src_ref,
+             "continual.source_abs_rel_change": change}
+    checks.append((f"continual: source absRel {src_after:.4f} vs unadapted {src_ref:.4f} ({change:+.1%}, within 5 %)",
+                   change <= 0.05))
+    _plot(curves, boundaries, args.plot)
+
+    speed = _speed(sup, selfsup, base, source, min(args.speed_frames, len(source.frames)))
+    flat |= {f"speed.{k}": v for k, v in speed.items()}
+    emit(table, flat, args.json, title=f"depth TTA ablation (absRel..a3 without median scaling; "
+                                       f"*_med with it), {args.frames} frames/domain")
+    print(f"speed at {speed['speed_input']} ({args.threads} thread(s)): adapt+predict "
+          f"{speed['adapt_predict_ms_median']:.1f} ms, inference {speed['inference_ms_median']:.1f} ms, "
+          f"ratio {speed['ratio']:.1f} (bar <= 200 ms)")
+    for text, ok in checks:
+        print(f"[{'PASS' if ok else 'FAIL'}] {text}")
+    print(f"accumulated RMSE plot: {args.plot}")
+    return 0
