@@ -1,0 +1,61 @@
+"""The depth node's algorithm (plug-in factory) without ROS: parameters, results, points, services."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from mono3d_ros.camera import PinholeCamera
+from mono3d_ros.depth.checkpoint import DepthCheckpoint, save_checkpoint
+from mono3d_ros.depth.model import Architecture, DepthNet, PoseNet
+from mono3d_ros.depth.node_algorithm import make_algorithm
+from mono3d_ros.errors import UserError
+from mono3d_ros.nodes.contract import Frame
+
+TINY = dict(num_layers=18, base_width=4, decoder_channels=(4, 4, 4, 4, 4), pose_channels=8)
+CAM = PinholeCamera.from_fov(128, 64, 80.0)
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    root = tmp_path_factory.mktemp("w")
+    torch.manual_seed(0)
+    meta = dict(input_size=(128, 64), source_focal_px=80.0, source_camera_height_m=1.5)
+    save_checkpoint(DepthCheckpoint.from_models(DepthNet(Architecture(**TINY, head="metric", max_depth=80.0)), **meta),
+                    root / "sup.pt")
+    ua = Architecture(**TINY, head="disparity")
+    save_checkpoint(DepthCheckpoint.from_models(DepthNet(ua), PoseNet(ua), **meta), root / "ss.pt")
+    return root
+
+
+def params(files, tmp_path, **kw):
+    return {"checkpoint": str(files / "sup.pt"), "selfsup_checkpoint": str(files / "ss.pt"), "adapted_weights": "",
+            "save_path": str(tmp_path / "adapted.pt"), "device": "cpu", "camera_height": 1.5,
+            "scale_alignment": True, "adapt": True, "learning_rate": 1e-3, "steps_per_frame": 1, "ema_decay": 0.99,
+            "consistency_threshold": 0.4, "frame_mode": "pair", "publish_points": True} | kw
+
+
+def test_algorithm_process_points_diagnostics_services(files, tmp_path):
+    algo = make_algorithm(params(files, tmp_path))
+    rng = np.random.default_rng(0)
+    for i in range(3):
+        img = rng.integers(0, 255, (64, 128, 3), dtype=np.uint8)
+        result = algo.process(Frame(img, CAM, i * 100_000_000, "camera_optical_frame"))
+    assert result.depth.shape == (64, 128) and result.camera == CAM
+    assert result.points.shape == (int(np.isfinite(result.depth).sum()), 3) and result.points.dtype == np.float32
+    assert np.allclose(result.points[:, 2], result.depth[np.isfinite(result.depth)])
+    diag = algo.diagnostics()
+    assert diag["frames_adapted"] == 3 and "loss_sup" in diag and diag["pair_resets"] == 1
+    assert "written" in algo.save() and (tmp_path / "adapted.pt").is_file()
+    algo2 = make_algorithm(params(files, tmp_path, adapted_weights=str(tmp_path / "adapted.pt")))
+    assert algo2.tta.frames_adapted == 3
+    assert "source" in algo.reset() and algo.tta.frames_adapted == 0
+
+
+def test_algorithm_parameter_errors(files, tmp_path):
+    with pytest.raises(UserError, match="frame_mode"):
+        make_algorithm(params(files, tmp_path, frame_mode="later"))
+    with pytest.raises(UserError, match="not found"):
+        make_algorithm(params(files, tmp_path, checkpoint=str(tmp_path / "missing.pt")))
+    plain = make_algorithm(params(files, tmp_path, adapt=False, selfsup_checkpoint=str(tmp_path / "absent.pt")))
+    assert plain.tta.ss_depth is None
