@@ -18,7 +18,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +25,7 @@ from typing import Any, Sequence
 
 import yaml
 
+from mono3d_ros.bag.ros import stop_on_signals
 from mono3d_ros.errors import UserError
 
 DEFAULT_CONFIG = Path("config/demo.yaml")
@@ -186,23 +186,6 @@ class NodeProcesses:
         self.stop()
 
 
-class StopOnSignals:
-    """Context manager: SIGINT/SIGTERM set ``event`` instead of raising, previous handlers restored after."""
-
-    def __init__(self) -> None:
-        self.event = threading.Event()
-        self._previous: dict[int, Any] = {}
-
-    def __enter__(self) -> threading.Event:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._previous[sig] = signal.signal(sig, lambda *_: self.event.set())
-        return self.event
-
-    def __exit__(self, *exc: object) -> None:
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="run config (default: %(default)s)")
     parser.add_argument("--nodes", nargs="+", default=[], metavar="NAME", help="start only these nodes")
@@ -214,7 +197,7 @@ def run(args: argparse.Namespace) -> int:
     config = load_config(args.config, args.nodes)
     if not config.nodes:
         raise UserError(f"no enabled nodes in {config.path}")
-    with StopOnSignals() as stop:
+    with stop_on_signals() as stop:
         nodes = NodeProcesses(config.nodes)
         nodes.start()
         print(f"mono3d run: started {', '.join(f'{n} (pid {p.pid})' for n, p in nodes.procs.items())}; "

@@ -1,0 +1,1 @@
+"""Reports written by `mono3d demo` (Markdown + PNG previews)."""

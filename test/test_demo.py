@@ -1,0 +1,54 @@
+"""`mono3d demo` end to end: nodes, recorder and replay as subprocesses, then the report."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from test_nodes_integration import TEST_DIR, _frame
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.timeout(120)
+
+
+@pytest.mark.skipif(not (ROOT / "bags" / "drive_source" / "metadata.yaml").is_file(),
+                    reason="sample bag bags/drive_source not generated (mono3d sim sample-bags)")
+def test_default_demo_runs_end_to_end(tmp_path, run_mono3d, monkeypatch):
+    monkeypatch.chdir(ROOT)  # the defaults are relative to the repository root, as `make demo` runs it
+    result = run_mono3d("demo", "--out", tmp_path / "demo", timeout=110)
+    assert result.returncode == 0, result.stdout + result.stderr
+    report = (tmp_path / "demo" / "report.md").read_text()
+    assert "## `bags/drive_source` through depth_tta_node, occupancy_node" in report
+    assert (tmp_path / "demo" / "drive_source_input.png").is_file()
+    assert (tmp_path / "demo" / "record_drive_source" / "metadata.yaml").is_file()
+    assert "depth_tta_node:" in result.stdout and "latency mean" in result.stdout
+    assert "Traceback" not in result.stderr
+
+
+def test_demo_with_a_plugged_in_algorithm_draws_its_outputs(tmp_path, run_mono3d, bag_factory, monkeypatch):
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(TEST_DIR), os.environ.get("PYTHONPATH", "")]))
+    bag = bag_factory([m for i in range(10) for m in _frame(i)], name="tiny")
+    config = tmp_path / "demo.yaml"
+    config.write_text(f"bag: {bag}\noptional_bags: [{tmp_path / 'missing_indoor'}]\nnodes:\n"
+                      f"  depth_tta_node:\n    params_file: {ROOT / 'config' / 'depth_tta.yaml'}\n"
+                      "    remap: {image: /camera/image_raw, camera_info: /camera/camera_info}\n"
+                      "    parameters: {algorithm: 'test_nodes_plugins:constant_depth', use_sim_time: true}\n"
+                      f"  mocap_node:\n    bag: {tmp_path / 'missing_indoor'}\n")
+    result = run_mono3d("demo", "--config", config, "--out", tmp_path / "out", timeout=110)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "optional bag" in result.stdout and "skipped mocap_node" in result.stdout
+    report = (tmp_path / "out" / "report.md").read_text()
+    depth_row = next(line for line in report.splitlines() if line.startswith("| `/depth_tta_node/depth`"))
+    assert int(depth_row.split("|")[2]) >= 6  # best-effort input may lose a frame or two, never most
+    assert "![depth (depth_tta_node" in report and (tmp_path / "out" / "tiny_depth.png").is_file()
+    assert "| depth_tta_node | algorithm ConstantDepth |" in report
+
+
+def test_demo_missing_sample_bag_is_one_line_and_non_zero(tmp_path, run_mono3d):
+    config = tmp_path / "demo.yaml"
+    config.write_text(f"bag: {tmp_path / 'no_such_bag'}\nnodes:\n  depth_tta_node: {{}}\n")
+    result = run_mono3d("demo", "--config", config, "--out", tmp_path / "out")
+    assert result.returncode == 2
+    assert result.stderr.strip() == f"mono3d: error: sample bag {tmp_path / 'no_such_bag'} not found " \
+                                    "(make it with: mono3d sim sample-bags)"
