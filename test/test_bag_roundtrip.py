@@ -205,5 +205,6 @@ def test_use_sim_time_node_follows_replayed_clock(bag_factory, sample_messages, 
         deadline = time.monotonic() + 60
         while node.get_clock().now().nanoseconds != last_ns and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
-        assert node.get_clock().now().nanoseconds == last_ns
-    assert replay.wait(60) == 0, replay.stderr
+        reached = node.get_clock().now().nanoseconds
+    status = replay.wait(60)
+    assert (reached, status) == (last_ns, 0), replay.stderr
