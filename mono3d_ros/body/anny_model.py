@@ -55,7 +55,8 @@ def _part_of_bone(label: str) -> str | None:
 
 
 class AnnyBody(BodyModel):
-    """anny behind :class:`BodyModel` (float32, linear blend skinning through anny's own kernels)."""
+    """anny behind :class:`BodyModel` (float32).  anny's shape-dependent part (blendshapes, bone orientations: most
+    of its cost) is evaluated once per ``betas`` value that needs no gradient; ``vertex_ids`` skins only those."""
 
     num_betas = 6
 
@@ -70,7 +71,25 @@ class AnnyBody(BodyModel):
         self.register_buffer("joint_bones", torch.tensor([labels.index(ANNY_BONES[j]) for j in JOINTS]))
         self.register_buffer("C", _ANNY_TO_CANONICAL.clone())
         regressor = anny.KeypointsRegressor.coco(self.model, labels=list(LANDMARKS))
-        self.register_buffer("landmark_weights", regressor.regression_weights.to(torch.float32))
+        # Landmark weights below 1e-4 dropped (renormalised): 1162 instead of 8795 support vertices, <= 0.2 mm change.
+        weights = regressor.regression_weights.to(torch.float32)
+        weights = torch.where(weights >= 1e-4, weights, torch.zeros_like(weights))
+        support = torch.nonzero(weights.sum(0) > 0)[:, 0]
+        self.register_buffer("landmark_ids", support)
+        self.register_buffer("landmark_weights", weights[:, support] / weights[:, support].sum(1, keepdim=True))
+        self.register_buffer("all_ids", torch.arange(weights.shape[1]))
+        joint_of = {labels.index(ANNY_BONES[j]): i for i, j in enumerate(JOINTS)}
+
+        def driving_joint(bone: int) -> int:  # nearest posed ancestor-or-self
+            while bone not in joint_of:
+                bone = self.model.bone_parents[bone]
+            return joint_of[bone]
+
+        self.register_buffer("joint_of_bone", torch.tensor([driving_joint(b) for b in range(len(labels))]))
+        self.joint_parent = [-1] + [driving_joint(self.model.bone_parents[labels.index(ANNY_BONES[j])])
+                                    for j in JOINTS[1:]]
+        assert all(p < k for k, p in enumerate(self.joint_parent)), "JOINTS must list parents first"
+        self._cache_key, self._cache = None, None
         self.register_buffer("faces", self.model.faces.to(torch.int64))
         self.phenotype_labels = list(self.model.phenotype_labels)
         self.part_ids = self._segment(labels)
@@ -88,18 +107,56 @@ class AnnyBody(BodyModel):
         return segment_parts(rest.vertices[0].numpy(), normals, [_part_of_bone(labels[b]) for b in dominant],
                              float(hip_height), float(shoulder_height))
 
-    def forward(self, params: BodyParams) -> BodyOutput:
+    def _reference(self, betas: torch.Tensor, ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The body at identity pose deltas, collapsed onto our 20 joints (cached while ``betas`` is constant).
+
+        Blend rows: per vertex and joint k, the homogeneous point P_vk = sum over the bones c driven by k of
+        w_c [T0_c v; 1] (T0_c: anny's skinning transform at identity deltas), flattened to (B, N, 20 * 4).  Posing
+        joint k by R_k about its head q_k composes the affine S_k = S_parent o Rot(R_k, q_k); by linearity of blend
+        skinning a posed vertex is sum_k S_k P_vk (exact, 20 transforms instead of 104, one matrix product).
+        Returns the rows of ``ids`` (B, N, 80), the landmark rows (B, 23, 80) and the heads q (B, 20, 3).
+        With a gradient on ``betas`` only the rows needed are built and nothing is cached.
+        """
+        key = None if betas.requires_grad else (tuple(betas.shape), betas.detach().numpy().tobytes())
+        if key is None or key != self._cache_key:
+            B = betas.shape[0]
+            out = self.model(torch.eye(4).repeat(B, self.model.bone_count, 1, 1),
+                             phenotype_kwargs=0.5 + betas.to(torch.float32).clamp(-0.5, 0.5))
+            W, P = out["bone_poses"], out["rest_bone_poses"].expand(B, -1, -1, -1)
+            T0 = W @ torch.linalg.inv(P)  # (B, bones, 4, 4)
+            subset = self.all_ids if key is not None else torch.cat([ids, self.landmark_ids])
+            V, J = len(subset), len(JOINTS)
+            rest = torch.cat([out["rest_vertices"].expand(B, -1, -1)[:, subset], torch.ones(B, V, 1)], -1)
+            blend = torch.zeros(B, V * J, 4)
+            bones = self.model.vertex_bone_indices[subset].long()
+            weights = self.model.vertex_bone_weights[subset].to(torch.float32)
+            for k in range(bones.shape[1]):
+                moved = (T0[:, bones[:, k]] @ rest[..., None])[..., 0] * weights[None, :, k, None]
+                blend = blend.index_add(1, torch.arange(V) * J + self.joint_of_bone[bones[:, k]], moved)
+            blend = blend.reshape(B, V, J * 4)
+            heads = W[:, self.joint_bones, :3, 3]
+            if key is None:
+                n = len(ids)
+                return blend[:, :n], self.landmark_weights @ blend[:, n:], heads
+            landmarks = self.landmark_weights @ blend[:, self.landmark_ids]
+            self._cache_key, self._cache = key, (blend, landmarks, heads)
+        blend, landmarks, heads = self._cache
+        return (blend if ids is self.all_ids else blend[:, ids]), landmarks, heads
+
+    def forward(self, params: BodyParams, vertex_ids: torch.Tensor | None = None) -> BodyOutput:
         B = params.batch_size
         C = self.C
-        local = roma.rotvec_to_rotmat(params.body_pose.to(torch.float32))  # canonical axes
-        local = C.T @ local @ C  # anny's world-aligned axes ('local-ref' parameterisation)
-        deltas = torch.eye(4).repeat(B, self.model.bone_count, 1, 1)
-        deltas[:, self.pose_bones, :3, :3] = local
-        phenotypes = 0.5 + params.betas.to(torch.float32).clamp(-0.5, 0.5)
-        out = self.model(deltas, phenotype_kwargs=phenotypes)
-        vertices = out["vertices"] @ C.T
-        joints = out["bone_poses"][:, self.joint_bones, :3, 3] @ C.T
-        landmarks = torch.einsum("kv,bvd->bkd", self.landmark_weights, vertices)
+        R = C.T @ roma.rotvec_to_rotmat(params.body_pose.to(torch.float32)) @ C  # anny axes ('local-ref')
+        ids = self.all_ids if vertex_ids is None else torch.as_tensor(vertex_ids, dtype=torch.int64)
+        vertex_rows, landmark_rows, heads = self._reference(params.betas, ids)
+        rotations, translations = [torch.eye(3).expand(B, 3, 3)], [torch.zeros(B, 3)]
+        for k in range(1, len(JOINTS)):
+            Rk, qk, p = R[:, k - 1], heads[:, k], self.joint_parent[k]
+            rotations.append(rotations[p] @ Rk)
+            translations.append((rotations[p] @ (qk - (Rk @ qk[..., None])[..., 0])[..., None])[..., 0] + translations[p])
+        A, t = torch.stack(rotations, 1), torch.stack(translations, 1)  # (B, 20, 3, 3), (B, 20, 3)
+        S = torch.cat([A, t[..., None]], -1).transpose(-1, -2).reshape(B, -1, 3) @ C.T  # (B, 80, 3), canonical
+        joints = ((A @ heads[..., None])[..., 0] + t) @ C.T
         pelvis = joints[:, 0]
-        return BodyOutput(vertices=place(vertices, pelvis, params), joints=place(joints, pelvis, params),
-                          landmarks=place(landmarks, pelvis, params))
+        return BodyOutput(vertices=place(vertex_rows @ S, pelvis, params), joints=place(joints, pelvis, params),
+                          landmarks=place(landmark_rows @ S, pelvis, params))

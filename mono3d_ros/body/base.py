@@ -132,8 +132,10 @@ class BodyModel(abc.ABC, torch.nn.Module):
     num_betas: int
 
     @abc.abstractmethod
-    def forward(self, params: BodyParams) -> BodyOutput:
-        """Posed bodies of the batch, in the frame of ``transl`` (for the MoCap stages: the camera frame)."""
+    def forward(self, params: BodyParams, vertex_ids: torch.Tensor | None = None) -> BodyOutput:
+        """Posed bodies of the batch, in the frame of ``transl`` (for the MoCap stages: the camera frame).
+
+        ``vertex_ids`` (N,): return only those vertices (B, N, 3) (faster where only a subset is needed)."""
 
     @property
     def num_vertices(self) -> int:

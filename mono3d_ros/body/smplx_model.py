@@ -83,7 +83,7 @@ class SmplxBody(BodyModel):
         return segment_parts(rest.vertices[0].numpy(), normals, [_limb_part(int(d)) for d in dominant],
                              float(hips), float(shoulders))
 
-    def forward(self, params: BodyParams) -> BodyOutput:
+    def forward(self, params: BodyParams, vertex_ids: torch.Tensor | None = None) -> BodyOutput:
         B = params.batch_size
         zeros = params.body_pose.new_zeros
         body_pose = zeros(B, len(SMPLX_BODY_JOINTS) - 1, 3)
@@ -91,6 +91,7 @@ class SmplxBody(BodyModel):
         out = self.model(betas=params.betas, body_pose=body_pose.reshape(B, -1), global_orient=zeros(B, 3),
                          transl=zeros(B, 3))
         pelvis = out.joints[:, 0]
-        return BodyOutput(vertices=place(out.vertices, pelvis, params),
+        vertices = out.vertices if vertex_ids is None else out.vertices[:, vertex_ids]
+        return BodyOutput(vertices=place(vertices, pelvis, params),
                           joints=place(out.joints[:, self.joint_ids], pelvis, params),
                           landmarks=place(out.joints[:, self.landmark_ids], pelvis, params))
