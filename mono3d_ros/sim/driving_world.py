@@ -4,7 +4,7 @@ parked and moving traffic and pedestrians, built once per drive.
 Cross-section (lateral offset l, metres, left positive; z up, road surface z = 0):
 driving lanes |l| < 3.25 (right-hand traffic, ego lane centre l = -1.625), parking strips 3.25 < |l| < 5.5,
 kerb 0.15 m, sidewalks 5.5 < |l| < 8.5, then terrain (ground at z = -0.02) with buildings set back from
-|l| = 9.5.  Densities are per 100 m of road and per side, scaled by ``traffic_density`` for vehicles and
+|l| = 9.5; terrain strips reach |l| = 60 m, ground tiles cover the rest.  Densities are per 100 m of road and per side, scaled by ``traffic_density`` for vehicles and
 people.  Static geometry goes into one mesh (one embree scene per drive); moving agents are posed per
 frame into a small dynamic mesh.
 """
@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import trimesh
+from scipy.spatial import cKDTree
 
 from mono3d_ros.labels import SSC_ID
 from mono3d_ros.sim import props
@@ -28,6 +29,7 @@ PARKING_EDGE = 5.5
 SIDEWALK_EDGE = 8.5
 KERB = 0.15
 GROUND_Z = -0.02
+TERRAIN_EDGE = 60.0  # terrain strips along the road up to here, ground tiles beyond
 
 
 @dataclass
@@ -82,16 +84,22 @@ def _strip(road: Road, s: np.ndarray, l0: float, l1: float, z0: float, z1: float
     return trimesh.Trimesh(vertices, faces, process=False)
 
 
-def _ground_tiles(centre: np.ndarray, half: float, tile: float) -> trimesh.Trimesh:
-    """A flat grid of square tiles (small faces keep voxel sampling local)."""
+def _ground_tiles(road: Road, half: float, tile: float, keep_out: float) -> trimesh.Trimesh:
+    """Square ground tiles around the road, except those lying entirely within ``keep_out`` metres of the
+    centreline (covered by the terrain strips; no hidden ground under the road)."""
+    centre = road.to_world(road.length / 2, 0.0)
     k = int(np.ceil(2 * half / tile))
-    xs = centre[0] - half + tile * np.arange(k + 1)
-    ys = centre[1] - half + tile * np.arange(k + 1)
+    xs = centre[0] - half + tile * np.arange(k)
+    ys = centre[1] - half + tile * np.arange(k)
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
-    vertices = np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, GROUND_Z)], 1)
-    idx = np.arange((k + 1) ** 2).reshape(k + 1, k + 1)
-    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
-    faces = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    corner = np.stack([gx.ravel(), gy.ravel()], 1)
+    near = cKDTree(road.xy).query(corner + tile / 2)[0] < keep_out - tile / np.sqrt(2) - road.step
+    corner = corner[~near]
+    offsets = np.array([[0, 0], [tile, 0], [tile, tile], [0, tile]])
+    vertices = (corner[:, None, :] + offsets).reshape(-1, 2)
+    vertices = np.column_stack([vertices, np.full(len(vertices), GROUND_Z)])
+    quad = 4 * np.arange(len(corner))[:, None]
+    faces = np.concatenate([quad + [0, 1, 2], quad + [0, 2, 3]])
     return trimesh.Trimesh(vertices, faces, process=False)
 
 
@@ -109,9 +117,11 @@ def _road_surfaces(b: MeshBuilder, road: Road, palette: Palette) -> None:
     for start in np.arange(0.0, road.length - 3.0, 9.0):  # dashed centre line: 3 m dash, 6 m gap
         dash = np.linspace(start, start + 3.0, 3)
         b.add(_strip(road, dash, -0.07, 0.07, 0.005, 0.005), SSC_ID["road"], Texture.MARKING, palette.marking)
-    centre = road.to_world(road.length / 2, 0.0)
-    half = road.length / 2 + 250.0
-    b.add(_ground_tiles(centre, half, 10.0), SSC_ID["terrain"], Texture.GRASS, palette.grass)
+    for side in (-1, 1):
+        b.add(_strip(road, s, side * SIDEWALK_EDGE, side * TERRAIN_EDGE, GROUND_Z, GROUND_Z), SSC_ID["terrain"],
+              Texture.GRASS, palette.grass)
+    b.add(_ground_tiles(road, road.length / 2 + 250.0, 10.0, TERRAIN_EDGE), SSC_ID["terrain"], Texture.GRASS,
+          palette.grass)
 
 
 def _place(b: MeshBuilder, part: MeshBuilder, road: Road, s: float, l: float, yaw: float = 0.0,

@@ -52,9 +52,11 @@ def cam_to_grid(points_cam: np.ndarray) -> np.ndarray:
 
 
 def grid_index(points_grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Integer voxel indices (N, 3) of grid-frame points and a mask of those inside the grid."""
-    ijk = np.floor((points_grid - GRID_ORIGIN) / VOXEL_SIZE).astype(np.int64)
-    inside = ((ijk >= 0) & (ijk < np.array(GRID_SHAPE))).all(axis=1)
+    """Integer voxel indices (N, 3) of grid-frame points and a mask of those inside the grid (NaN: outside)."""
+    finite = np.isfinite(points_grid).all(axis=1)
+    scaled = np.where(finite[:, None], (points_grid - GRID_ORIGIN) / VOXEL_SIZE, -1.0)
+    ijk = np.floor(scaled).astype(np.int64)
+    inside = finite & ((ijk >= 0) & (ijk < np.array(GRID_SHAPE))).all(axis=1)
     return ijk, inside
 
 
