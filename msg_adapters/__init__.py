@@ -14,6 +14,7 @@ of them go through ``factory.make``. Every malformed input raises ``ValueError``
   ``pointcloud2_to_xyz``, ``fields_to_dtype``
 - markers: ``triangle_list_marker``, ``sphere_list_marker``, ``cube_list_marker``, ``delete_all_marker``,
   ``marker_array``, ``marker_to_numpy``, ``rgba_colors``
+- multiarray: ``numpy_to_multiarray``, ``multiarray_to_numpy`` (std_msgs/*MultiArray, e.g. label grids)
 - keypoints: ``keypoints_to_pointcloud2``, ``pointcloud2_to_keypoints``, ``convert_layout``
 - openpose: ``read_openpose_json``, ``read_openpose_folder``, ``parse_openpose``
 - factory: ``make(msgtype, flavor, **fields)``, ``make_many``, ``flavor_of``
@@ -29,6 +30,7 @@ from msg_adapters.image import (depth_to_image, depth_to_metres, image_to_depth,
 from msg_adapters.keypoints import convert_layout, keypoints_to_pointcloud2, pointcloud2_to_keypoints
 from msg_adapters.markers import (cube_list_marker, delete_all_marker, marker_array, marker_to_numpy, rgba_colors,
                                   sphere_list_marker, triangle_list_marker)
+from msg_adapters.multiarray import multiarray_to_numpy, numpy_to_multiarray
 from msg_adapters.openpose import parse_openpose, read_openpose_folder, read_openpose_json
 from msg_adapters.pointcloud2 import (fields_to_dtype, numpy_to_pointcloud2, pointcloud2_to_numpy,
                                       pointcloud2_to_xyz, xyz_to_pointcloud2)
@@ -38,9 +40,9 @@ __all__ = [
     "compressed_to_rgb8", "convert_header", "convert_layout", "cube_list_marker", "delete_all_marker",
     "depth_to_compressed_depth", "depth_to_image", "depth_to_metres", "fields_to_dtype", "flavor_of",
     "image_to_depth", "image_to_numpy", "image_to_rgb8", "infer_encoding", "keypoints_to_pointcloud2", "make",
-    "make_header", "make_many", "marker_array", "marker_to_numpy", "metres_to_depth", "ns_to_stamp",
-    "numpy_to_compressed", "numpy_to_image", "numpy_to_pointcloud2", "parse_format", "parse_openpose",
-    "pixel_format", "pointcloud2_to_keypoints", "pointcloud2_to_numpy", "pointcloud2_to_xyz",
-    "read_openpose_folder", "read_openpose_json", "rescaled", "rgba_colors", "sphere_list_marker", "stamp_to_ns",
-    "to_rgb8", "triangle_list_marker", "xyz_to_pointcloud2",
+    "make_header", "make_many", "marker_array", "marker_to_numpy", "metres_to_depth", "multiarray_to_numpy",
+    "ns_to_stamp", "numpy_to_compressed", "numpy_to_image", "numpy_to_multiarray", "numpy_to_pointcloud2",
+    "parse_format", "parse_openpose", "pixel_format", "pointcloud2_to_keypoints", "pointcloud2_to_numpy",
+    "pointcloud2_to_xyz", "read_openpose_folder", "read_openpose_json", "rescaled", "rgba_colors",
+    "sphere_list_marker", "stamp_to_ns", "to_rgb8", "triangle_list_marker", "xyz_to_pointcloud2",
 ]

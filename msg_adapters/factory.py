@@ -2,16 +2,18 @@
 
 ``make("sensor_msgs/msg/Image", flavor, height=..., data=array)`` is the only place that knows how the two
 flavors differ: rosbags dataclasses need every field (nested messages, fixed-size arrays) and numpy
-arrays for numeric sequences; rclpy classes fill defaults themselves and take ``bytes`` fastest for
-``uint8[]`` (a numpy array is copied element by element, about 500x slower). rosbags does not know the
-default values written in .msg files, so its unset fields are zero/empty (a Quaternion's ``w`` too,
-where rclpy gives 1): set such fields explicitly.
+arrays for numeric sequences; rclpy classes fill defaults themselves and take ``bytes`` /
+``array.array`` fastest for numeric sequences (a numpy array is copied element by element, 15-500x
+slower). rosbags does not know the default values written in .msg files, so its unset fields are
+zero/empty (a Quaternion's ``w`` too, where rclpy gives 1): set such fields explicitly.
 """
 from __future__ import annotations
 
+import array
 import importlib
+import re
 from collections import deque
-from functools import lru_cache
+from functools import lru_cache, partial
 from itertools import repeat
 from typing import Any, Callable
 
@@ -29,24 +31,72 @@ def flavor_of(msg: Any) -> str:
 
 
 def make(msgtype: str, flavor: str = "rclpy", **values: Any) -> Any:
-    """A ``pkg/msg/Name`` message of ``flavor`` with the given field values (others at their defaults)."""
+    """A ``pkg/msg/Name`` message of ``flavor`` with the given field values (others at their defaults).
+
+    Numeric arrays may be given as numpy arrays of any numeric dtype; they are converted to what the
+    flavor stores for that field.
+    """
     if flavor == "rclpy":
-        return _rclpy_class(msgtype)(**{name: _for_rclpy(value) for name, value in values.items()})
+        convert = _rclpy_converters(msgtype)
+        return _rclpy_class(msgtype)(**{name: convert.get(name, _unchanged)(value) for name, value in values.items()})
     if flavor == "rosbags":
         return _rosbags_builder(msgtype)(values)
     raise ValueError(f"unknown message flavor {flavor!r}; expected one of {FLAVORS}")
-
-
-def _for_rclpy(value: Any) -> Any:
-    if isinstance(value, np.ndarray) and value.dtype == np.uint8:
-        return value.tobytes()
-    return value
 
 
 @lru_cache(maxsize=None)
 def _rclpy_class(msgtype: str) -> type:
     package, _, name = msgtype.split("/")
     return getattr(importlib.import_module(f"{package}.msg"), name)
+
+
+# IDL element type -> array.array typecode, as rclpy stores numeric sequences (bool sequences are lists)
+_ARRAY_TYPECODES: dict[str, str] = {"float": "f", "double": "d", "int8": "b", "uint8": "B", "octet": "B",
+                                    "int16": "h", "uint16": "H", "int32": "i", "uint32": "I", "int64": "q",
+                                    "uint64": "Q"}
+_IDL_TYPE = re.compile(r"sequence<(\w+)(?:, \d+)?>|(\w+)\[\d+\]")
+
+
+@lru_cache(maxsize=None)
+def _rclpy_converters(msgtype: str) -> dict[str, Callable[[Any], Any]]:
+    """Per numeric-array field, a function turning a numpy array into what rclpy's setter takes fastest.
+
+    ``sequence<T>`` fields are stored as ``array.array``: building that from bytes is 15-500x faster than
+    from a numpy array (copied element by element); ``uint8`` sequences take ``bytes`` directly. Fixed
+    ``T[N]`` fields are stored as numpy arrays, which must have exactly the element dtype.
+    """
+    converters = {}
+    for name, idl in _rclpy_class(msgtype).get_fields_and_field_types().items():
+        match = _IDL_TYPE.fullmatch(idl)
+        element = match and (match[1] or match[2])
+        if element not in _ARRAY_TYPECODES:
+            continue
+        typecode = _ARRAY_TYPECODES[element]
+        if match[2]:
+            converters[name] = partial(_as_numpy, dtype=np.dtype(typecode))
+        elif typecode == "B":
+            converters[name] = _as_bytes
+        else:
+            converters[name] = partial(_as_array, typecode=typecode)
+    return converters
+
+
+def _unchanged(value: Any) -> Any:
+    return value
+
+
+def _as_numpy(value: Any, dtype: np.dtype) -> Any:
+    return np.asarray(value, dtype).ravel() if isinstance(value, np.ndarray) else value
+
+
+def _as_bytes(value: Any) -> Any:
+    return np.ascontiguousarray(value, np.uint8).tobytes() if isinstance(value, np.ndarray) else value
+
+
+def _as_array(value: Any, typecode: str) -> Any:
+    if not isinstance(value, np.ndarray):
+        return value
+    return array.array(typecode, np.ascontiguousarray(value, np.dtype(typecode)).tobytes())
 
 
 @lru_cache(maxsize=None)

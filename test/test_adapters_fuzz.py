@@ -21,6 +21,7 @@ from msg_adapters.header import make_header, ns_to_stamp, stamp_to_ns
 from msg_adapters.image import (image_to_depth, image_to_numpy, image_to_rgb8, numpy_to_image, pixel_format)
 from msg_adapters.keypoints import keypoints_to_pointcloud2, pointcloud2_to_keypoints
 from msg_adapters.markers import cube_list_marker, marker_to_numpy, triangle_list_marker
+from msg_adapters.multiarray import MULTIARRAY_TYPES, multiarray_to_numpy, numpy_to_multiarray
 from msg_adapters.openpose import parse_openpose
 from msg_adapters.pointcloud2 import POINTFIELD_DTYPES, numpy_to_pointcloud2, pointcloud2_to_numpy
 
@@ -273,3 +274,16 @@ def test_stamps_round_trip_or_refuse(ns: int) -> None:
 def test_headers_of_both_flavors(flavor: str) -> None:
     header = make_header(-1, "cam", flavor)
     assert stamp_to_ns(header.stamp) == -1 and (header.stamp.sec, header.stamp.nanosec) == (-1, 999_999_999)
+
+
+@FUZZ
+@given(shape=st.lists(st.integers(0, 4), max_size=4), dtype=st.sampled_from(sorted(MULTIARRAY_TYPES, key=str)),
+       dims=st.lists(st.tuples(SIZE, SIZE), max_size=4), offset=SIZE, data=st.lists(st.integers(0, 255), max_size=40))
+def test_multiarrays_round_trip_or_raise_value_error(shape: list, dtype: np.dtype, dims: list, offset: int,
+                                                     data: list) -> None:
+    values = np.arange(int(np.prod(shape)), dtype=dtype).reshape(shape)
+    assert same_bits(multiarray_to_numpy(numpy_to_multiarray(values, flavor="rosbags")).reshape(shape), values)
+    layout = SimpleNamespace(dim=[SimpleNamespace(label="", size=s, stride=t) for s, t in dims], data_offset=offset)
+    result = raises_only_value_error(multiarray_to_numpy, SimpleNamespace(layout=layout, data=bytes(data)))
+    if result is not None and dims:
+        assert list(result.shape) == [s for s, _ in dims]
