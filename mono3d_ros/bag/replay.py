@@ -20,6 +20,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from tqdm import tqdm
 
 from mono3d_ros.bag.qos import replay_profile
@@ -93,15 +94,11 @@ def parse_remaps(items: Sequence[str]) -> dict[str, str]:
 
 def _create_publishers(node: Node, reader: BagReader, topics: Sequence[str],
                        remap: Mapping[str, str]) -> dict[str, Publisher]:
-    unknown = [t for t in remap if t not in reader.topics]
-    if unknown:
-        reader.check_topics(unknown)
-    publishers = {}
-    for topic in topics:
-        info = reader.topics[topic]
-        publishers[topic] = node.create_publisher(message_class(info.msgtype), remap.get(topic, topic),
-                                                  replay_profile(info.qos))
-    return publishers
+    """One publisher per bag topic (named as remapped), with the recorded type and QoS."""
+    reader.check_topics(list(remap))
+    return {topic: node.create_publisher(message_class(reader.topics[topic].msgtype), remap.get(topic, topic),
+                                         replay_profile(reader.topics[topic].qos))
+            for topic in topics}
 
 
 def _wait_for_subscribers(publishers: Sequence[Publisher], count: int, timeout_s: float,
@@ -117,15 +114,10 @@ def _wait_for_subscribers(publishers: Sequence[Publisher], count: int, timeout_s
             time.sleep(0.02)
 
 
-def _progress_enabled(option: bool | None) -> bool:
-    return sys.stderr.isatty() if option is None else option
-
-
 def replay(path: str | Path, options: ReplayOptions) -> ReplaySummary:
     """Publish the bag at ``path`` as ``options`` say; returns what was sent (stops early on SIGINT/SIGTERM)."""
     if options.rate < 0:
         raise UserError("--rate must be >= 0 (0 = as fast as possible)")
-    summary = ReplaySummary()
     with BagReader(path) as reader, ros_node("mono3d_replay") as node, stop_on_signals() as stop:
         topics = list(options.topics) or list(reader.topics)
         reader.check_topics(topics)
@@ -134,62 +126,70 @@ def replay(path: str | Path, options: ReplayOptions) -> ReplaySummary:
         if options.wait_for_subscribers > 0:
             waited = [*publishers.values(), *([clock.publisher] if clock else [])]
             _wait_for_subscribers(waited, options.wait_for_subscribers, options.wait_timeout_s, stop)
-        total = sum(reader.topics[t].count for t in topics)
-        bar = tqdm(total=None if options.loop else total, unit="msg", file=sys.stderr, dynamic_ncols=True,
-                   disable=not _progress_enabled(options.progress))
-        start_wall = time.monotonic()
+        progress = sys.stderr.isatty() if options.progress is None else options.progress
+        bar = tqdm(total=None if options.loop else sum(reader.topics[t].count for t in topics), unit="msg",
+                   file=sys.stderr, dynamic_ncols=True, disable=not progress)
+        with bar:
+            return _Player(reader, topics, publishers, clock, options, bar, stop).run()
+
+
+class _Player:
+    """Sends the chosen messages, paced against the wall clock, once or in a loop."""
+
+    def __init__(self, reader: BagReader, topics: Sequence[str], publishers: Mapping[str, Publisher],
+                 clock: _Clock | None, options: ReplayOptions, bar: tqdm, stop: threading.Event) -> None:
+        self.reader, self.topics, self.publishers, self.clock = reader, topics, publishers, clock
+        self.options, self.bar, self.stop = options, bar, stop
+        self.summary = ReplaySummary()
+
+    def run(self) -> ReplaySummary:
+        start = time.monotonic()
         try:
-            while not stop.is_set():
-                _replay_once(reader, topics, publishers, clock, options, summary, bar, stop)
-                if not options.loop or summary.messages == 0:
+            while not self.stop.is_set():
+                self._one_pass()
+                if not self.options.loop or self.summary.messages == 0:
                     break
         finally:
-            bar.close()
-            summary.wall_s = time.monotonic() - start_wall
-            for pub in publishers.values():
+            self.summary.wall_s = time.monotonic() - start
+            for pub in self.publishers.values():
                 pub.wait_for_all_acked(Duration(seconds=_ACK_TIMEOUT_S))
-            summary.ack_wait_s = time.monotonic() - start_wall - summary.wall_s
-    return summary
+            self.summary.ack_wait_s = time.monotonic() - start - self.summary.wall_s
+        return self.summary
 
-
-def _replay_once(reader: BagReader, topics: Sequence[str], publishers: Mapping[str, Publisher],
-                 clock: _Clock | None, options: ReplayOptions, summary: ReplaySummary, bar: tqdm,
-                 stop: threading.Event) -> None:
-    """One pass over the chosen part of the bag, paced against the wall clock."""
-    first_ns: int | None = None
-    last_ns = 0
-    pass_wall = time.monotonic()
-    for msg in reader.messages(topics, options.start_offset_s, options.duration_s):
-        if first_ns is None:
-            first_ns = msg.stamp_ns
-        if options.rate > 0:
-            due = pass_wall + (msg.stamp_ns - first_ns) / 1e9 / options.rate
-            while not stop.is_set() and (delay := due - time.monotonic()) > 0:
-                time.sleep(min(delay, 0.1))
-        if stop.is_set():
-            break
-        if clock is not None:
-            clock.publish(msg.stamp_ns)
-        publishers[msg.topic].publish(msg.data)
-        name = publishers[msg.topic].topic_name
-        summary.per_topic[name] = summary.per_topic.get(name, 0) + 1
-        summary.messages += 1
-        summary.bytes += len(msg.data)
-        last_ns = msg.stamp_ns
-        bar.update(1)
-    if first_ns is not None:
-        summary.bag_s += (last_ns - first_ns) / 1e9
+    def _one_pass(self) -> None:
+        options, summary = self.options, self.summary
+        first_ns: int | None = None
+        last_ns = 0
+        pass_start = time.monotonic()
+        for msg in self.reader.messages(self.topics, options.start_offset_s, options.duration_s):
+            if first_ns is None:
+                first_ns = msg.stamp_ns
+            if options.rate > 0:
+                due = pass_start + (msg.stamp_ns - first_ns) / 1e9 / options.rate
+                while not self.stop.is_set() and (delay := due - time.monotonic()) > 0:
+                    time.sleep(min(delay, 0.1))
+            if self.stop.is_set():
+                break
+            if self.clock is not None:
+                self.clock.publish(msg.stamp_ns)
+            publisher = self.publishers[msg.topic]
+            publisher.publish(msg.data)
+            summary.per_topic[publisher.topic_name] = summary.per_topic.get(publisher.topic_name, 0) + 1
+            summary.messages += 1
+            summary.bytes += len(msg.data)
+            last_ns = msg.stamp_ns
+            self.bar.update(1)
+        if first_ns is not None:
+            summary.bag_s += (last_ns - first_ns) / 1e9
 
 
 class _Clock:
     """Publishes ``/clock`` whenever bag time changes (it jumps back when a loop restarts)."""
 
     def __init__(self, node: Node) -> None:
-        from rosgraph_msgs.msg import Clock
-
         self._msg = Clock()
-        self.publisher = node.create_publisher(Clock, "/clock", QoSProfile(depth=10,
-                                                                     reliability=ReliabilityPolicy.RELIABLE))
+        self.publisher = node.create_publisher(Clock, "/clock",
+                                               QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self._last_ns = -1
 
     def publish(self, stamp_ns: int) -> None:
