@@ -16,7 +16,8 @@ depth_tta_node:
     diagnostics_period_s: 1.0     # /diagnostics period
     log_throttle_s: 10.0          # a bad-input cause is logged at most once per this many seconds
     # --- depth_tta_node ---
-    checkpoint: ""                # depth checkpoint ("" = the shipped lite model)
+    checkpoint: ""                # supervised depth checkpoint ("" = the shipped lite model)
+    selfsup_checkpoint: ""        # self-supervised depth + pose checkpoint ("" = the shipped lite model)
     adapted_weights: ""           # start from weights written by ~/save
     save_path: adapted_depth.pt   # where ~/save writes
     device: cpu                   # cpu, cuda or auto

@@ -38,7 +38,8 @@ def ros_context():
 
     context = Context()
     rclpy.init(context=context, args=["--ros-args", "-r", "image:=/cam/img", "-r", "camera_info:=/cam/info",
-                                      "-r", "keypoints:=/cam/kp", "-p", "image_transport:=compressed"])
+                                      "-r", "keypoints:=/cam/kp", "-p", "image_transport:=compressed",
+                                      "-p", "algorithm:=none"])
     yield context
     context.try_shutdown()
 

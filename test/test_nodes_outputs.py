@@ -25,7 +25,7 @@ def ros_context():
     from rclpy.context import Context
 
     context = Context()
-    rclpy.init(context=context, args=["--ros-args", "-p", "publish_points:=true"])
+    rclpy.init(context=context, args=["--ros-args", "-p", "publish_points:=true", "-p", "algorithm:=none"])
     yield context
     context.try_shutdown()
 

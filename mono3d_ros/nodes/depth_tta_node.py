@@ -13,7 +13,7 @@ from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_msgs.msg import Header
 
 from mono3d_ros.nodes.base import Output, Param, PerceptionNode, run_node
-from mono3d_ros.nodes.contract import DepthResult
+from mono3d_ros.nodes.contract import Algorithm, DepthResult
 from msg_adapters.camera_info import camera_to_camera_info
 from msg_adapters.image import depth_to_image
 from msg_adapters.pointcloud2 import xyz_to_pointcloud2
@@ -22,7 +22,8 @@ from msg_adapters.pointcloud2 import xyz_to_pointcloud2
 class DepthTTANode(PerceptionNode):
     NAME = "depth_tta_node"
     PARAMETERS = (
-        Param("checkpoint", "", "depth checkpoint file ('' = the shipped lite model)"),
+        Param("checkpoint", "", "supervised depth checkpoint ('' = the shipped lite model)"),
+        Param("selfsup_checkpoint", "", "self-supervised depth + pose checkpoint ('' = the shipped lite model)"),
         Param("adapted_weights", "", "start from weights saved by ~/save ('' = source weights)"),
         Param("save_path", "adapted_depth.pt", "where ~/save writes the adapted weights"),
         Param("device", "cpu", "cpu, cuda or auto"),
@@ -46,6 +47,11 @@ class DepthTTANode(PerceptionNode):
         super().__init__(**kwargs)
         self.add_trigger("reset", "reset", "back to the source weights")
         self.add_trigger("save", "save", "write the adapted weights to save_path")
+
+    def make_algorithm(self, params: dict[str, Any]) -> Algorithm:
+        from mono3d_ros.depth.node_algorithm import make_algorithm  # torch is imported only here
+
+        return make_algorithm(params)
 
     def to_messages(self, result: DepthResult, header: Header) -> dict[str, Any]:
         messages = {"depth": depth_to_image(result.depth, header),
