@@ -14,6 +14,7 @@ of them go through ``factory.make``. Every malformed input raises ``ValueError``
   ``pointcloud2_to_xyz``, ``fields_to_dtype``
 - markers: ``triangle_list_marker``, ``sphere_list_marker``, ``cube_list_marker``, ``delete_all_marker``,
   ``marker_array``, ``marker_to_numpy``, ``rgba_colors``
+- poses: ``points_to_pose_array``, ``pose_array_to_points`` (joints as geometry_msgs/PoseArray)
 - multiarray: ``numpy_to_multiarray``, ``multiarray_to_numpy`` (std_msgs/*MultiArray, e.g. label grids)
 - keypoints: ``keypoints_to_pointcloud2``, ``pointcloud2_to_keypoints``, ``convert_layout``
 - openpose: ``read_openpose_json``, ``read_openpose_folder``, ``parse_openpose``
@@ -34,6 +35,7 @@ from msg_adapters.multiarray import multiarray_to_numpy, numpy_to_multiarray
 from msg_adapters.openpose import parse_openpose, read_openpose_folder, read_openpose_json
 from msg_adapters.pointcloud2 import (fields_to_dtype, numpy_to_pointcloud2, pointcloud2_to_numpy,
                                       pointcloud2_to_xyz, xyz_to_pointcloud2)
+from msg_adapters.poses import points_to_pose_array, pose_array_to_points
 
 __all__ = [
     "camera_info_to_camera", "camera_to_camera_info", "compressed_depth_to_metres", "compressed_to_numpy",
@@ -43,6 +45,7 @@ __all__ = [
     "make_header", "make_many", "marker_array", "marker_to_numpy", "metres_to_depth", "multiarray_to_numpy",
     "ns_to_stamp", "numpy_to_compressed", "numpy_to_image", "numpy_to_multiarray", "numpy_to_pointcloud2",
     "parse_format", "parse_openpose", "pixel_format", "pointcloud2_to_keypoints", "pointcloud2_to_numpy",
-    "pointcloud2_to_xyz", "read_openpose_folder", "read_openpose_json", "rescaled", "rgba_colors",
-    "sphere_list_marker", "stamp_to_ns", "to_rgb8", "triangle_list_marker", "xyz_to_pointcloud2",
+    "pointcloud2_to_xyz", "points_to_pose_array", "pose_array_to_points", "read_openpose_folder",
+    "read_openpose_json", "rescaled", "rgba_colors", "sphere_list_marker", "stamp_to_ns", "to_rgb8",
+    "triangle_list_marker", "xyz_to_pointcloud2",
 ]

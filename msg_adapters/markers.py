@@ -40,7 +40,7 @@ def rgba_colors(colors: Any, count: int) -> np.ndarray:
 def triangle_list_marker(vertices: np.ndarray, faces: np.ndarray, colors: Any = GREY, header: Any | None = None,
                          ns: str = "", marker_id: int = 0, flavor: str = "rclpy") -> Any:
     """TRIANGLE_LIST of a mesh: 3 points per face (``vertices[faces]``), colours per vertex expanded alike."""
-    vertices = _points(vertices)
+    vertices = finite_xyz(vertices)
     faces = np.asarray(faces)
     if faces.ndim != 2 or faces.shape[1] != 3 or faces.dtype.kind not in "iu":
         raise ValueError(f"faces must be an integer (F, 3) array, got {faces.dtype} {faces.shape}")
@@ -54,7 +54,7 @@ def triangle_list_marker(vertices: np.ndarray, faces: np.ndarray, colors: Any = 
 def sphere_list_marker(points: np.ndarray, diameter: float, colors: Any = GREY, header: Any | None = None,
                        ns: str = "", marker_id: int = 0, flavor: str = "rclpy") -> Any:
     """SPHERE_LIST with spheres of ``diameter`` metres at ``points`` (N, 3)."""
-    points = _points(points)
+    points = finite_xyz(points)
     return _list_marker(SPHERE_LIST, points, rgba_colors(colors, len(points)), (diameter,) * 3, header, ns,
                         marker_id, flavor)
 
@@ -62,7 +62,7 @@ def sphere_list_marker(points: np.ndarray, diameter: float, colors: Any = GREY, 
 def cube_list_marker(points: np.ndarray, size: float, colors: Any = GREY, header: Any | None = None,
                      ns: str = "", marker_id: int = 0, flavor: str = "rclpy") -> Any:
     """CUBE_LIST with cubes of edge ``size`` metres centred at ``points`` (N, 3), e.g. voxels."""
-    points = _points(points)
+    points = finite_xyz(points)
     return _list_marker(CUBE_LIST, points, rgba_colors(colors, len(points)), (size,) * 3, header, ns,
                         marker_id, flavor)
 
@@ -84,12 +84,13 @@ def marker_to_numpy(msg: Any) -> tuple[np.ndarray, np.ndarray]:
     return points, colors
 
 
-def _points(points: np.ndarray) -> np.ndarray:
+def finite_xyz(points: np.ndarray) -> np.ndarray:
+    """``points`` as float64 (N, 3) after checking shape and finiteness (else ``ValueError``)."""
     points = np.asarray(points)
     if points.ndim != 2 or points.shape[1] != 3 or points.dtype.kind not in "fiu":
         raise ValueError(f"points must be a numeric (N, 3) array, got {points.dtype} {points.shape}")
     if not np.isfinite(points).all():
-        raise ValueError("marker points contain NaN or inf")
+        raise ValueError("points contain NaN or inf")
     return points.astype(np.float64)
 
 
