@@ -61,6 +61,7 @@ class MotionConfig:
     """Which motion, how long, and how it unfolds."""
 
     motion: str = "sit"
+    target: str | None = None  # furniture used (sit: sofa, beanbag, chair or bed; default by motion)
     frames: int = 30
     fps: float = 10.0
     sink: float = 0.06  # how far the body presses into a deformable support (metres, before deformation)

@@ -19,6 +19,7 @@ from mono3d_ros.sim.indoor_scene import Furniture, IndoorScene
 from mono3d_ros.sim.indoor_settle import fit_blend, settle_height, supports_of
 
 DEFAULT_TARGET = {"sit": "sofa", "lie": "bed", "lean": "table", "walk": "sofa"}
+TARGETS = {"sit": ("sofa", "beanbag", "chair", "bed"), "lie": ("bed",), "lean": ("table",), "walk": ("sofa",)}
 
 
 @dataclass(frozen=True)
@@ -66,6 +67,8 @@ class MotionBuilder:
                  cfg: MotionConfig, rng: np.random.Generator) -> None:
         if cfg.motion not in MOTIONS:
             raise ValueError(f"unknown motion {cfg.motion!r}; expected one of {MOTIONS}")
+        if cfg.target is not None and cfg.target not in TARGETS[cfg.motion]:
+            raise ValueError(f"motion {cfg.motion} cannot use {cfg.target!r}; choose from {TARGETS[cfg.motion]}")
         self.scene, self.room, self.poser, self.betas, self.cfg, self.rng = scene, room, poser, betas, cfg, rng
         self.supports = supports_of(scene.furniture, room, cfg.sink)
 
@@ -81,12 +84,13 @@ class MotionBuilder:
     def _support_index(self, item: Furniture) -> int:
         return 1 + [f for f in self.scene.furniture if f.name != "shelf"].index(item)
 
-    def frames(self, target: Furniture | None = None, walk_offset: float = 0.0) -> list[PosedBody]:
+    def frames(self, walk_offset: float = 0.0) -> list[PosedBody]:
+        """The rested body of every frame (``walk_offset``: sideways shift of a walking path, metres)."""
         n = self.cfg.frames
         times = np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(1)
         if self.cfg.motion == "walk":
             return self._walk(times, walk_offset)
-        target = self.scene.get(DEFAULT_TARGET[self.cfg.motion]) if target is None else target
+        target = self.scene.get(self.cfg.target or DEFAULT_TARGET[self.cfg.motion])
         keys = {"sit": self._sit_keys, "lie": self._lie_keys, "lean": self._lean_keys}[self.cfg.motion](target)
         return [self.body(*interpolate(keys, float(t))) for t in times]
 

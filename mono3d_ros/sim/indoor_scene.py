@@ -57,7 +57,7 @@ class IndoorScene:
         return np.isin(self.labels, list(DEFORMABLE_IDS))
 
     def vertex_normals(self, vertices: np.ndarray | None = None) -> np.ndarray:
-        """Unit area-weighted vertex normals (V, 3) of the mesh, or of the same faces on other ``vertices``."""
+        """Unit vertex normals (V, 3) (trimesh's angle weighting) of the mesh, or of its faces on other ``vertices``."""
         v = self.vertices if vertices is None else vertices
         mesh = trimesh.Trimesh(v, self.faces, process=False, validate=False)
         return np.asarray(mesh.vertex_normals, dtype=np.float64)
@@ -75,11 +75,7 @@ class IndoorScene:
         for item in self.furniture:
             if item.name == name:
                 return item
-        raise KeyError(f"no furniture named {name!r} in this room ({[f.name for f in self.furniture]})")
-
-    def transformed(self, T: np.ndarray) -> np.ndarray:
-        """Vertices mapped by the 4x4 transform ``T`` (e.g. room -> camera)."""
-        return self.vertices @ T[:3, :3].T + T[:3, 3]
+        raise ValueError(f"no furniture named {name!r} in this room ({[f.name for f in self.furniture]})")
 
 
 @dataclass
