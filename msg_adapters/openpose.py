@@ -34,7 +34,7 @@ def parse_openpose(document: Any, layout_name: str = "body25") -> np.ndarray:
         raise ValueError("OpenPose JSON needs a top-level 'people' list")
     persons = []
     for number, person in enumerate(people):
-        values = person.get("pose_keypoints_2d") if isinstance(person, dict) else None
+        values = _body_values(person)
         if not isinstance(values, list):
             raise ValueError(f"OpenPose person {number} has no 'pose_keypoints_2d' list")
         if values:
@@ -42,6 +42,13 @@ def parse_openpose(document: Any, layout_name: str = "body25") -> np.ndarray:
     if not persons:
         return np.zeros((0, len(target), 3), np.float32)
     return np.stack(persons)
+
+
+def _body_values(person: Any) -> Any:
+    """The flat body keypoint list; OpenPose before 1.2 named it ``pose_keypoints``."""
+    if not isinstance(person, dict):
+        return None
+    return person.get("pose_keypoints_2d", person.get("pose_keypoints"))
 
 
 def _person_keypoints(values: list, number: int, target: tuple[str, ...]) -> np.ndarray:

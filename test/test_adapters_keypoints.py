@@ -97,6 +97,11 @@ def test_openpose_coco18_model_converts_to_coco17() -> None:
         np.testing.assert_allclose(coco[j], person[OPENPOSE_COCO18.index(name)])
 
 
+def test_openpose_before_1_2_key_name() -> None:
+    person = random_keypoints(1, 25)[0]
+    np.testing.assert_allclose(parse_openpose({"people": [{"pose_keypoints": person.ravel().tolist()}]})[0], person)
+
+
 def test_people_without_body_keypoints_are_skipped() -> None:
     document = {"people": [{"pose_keypoints_2d": []}, {"pose_keypoints_2d": [0.0] * 75}]}
     assert parse_openpose(document).shape == (1, 25, 3)
