@@ -15,6 +15,7 @@ from dataclasses import dataclass, replace
 from typing import Iterator
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from mono3d_ros.camera import PinholeCamera
 from mono3d_ros.errors import UserError
@@ -90,7 +91,16 @@ class DriveSimulator:
                                                        START_S, preset.speed, self.duration)
         self.static_scene = RayScene(self.world.static)
         self._rays = {rc.name: camera_rays(rc.camera) for rc in self.rig}
-        self._lidar_dirs = lidar_model.directions() if lidar else None
+        self._lidar_dirs = lidar_model.directions(self._camera_sectors()) if lidar else None
+
+    def _camera_sectors(self, margin: float = np.radians(3.0)) -> list[tuple[float, float]]:
+        """Azimuth sector (centre, half width) of every rig camera's view in the vehicle frame."""
+        sectors = []
+        for rc in self.rig:
+            forward = rc.T_vehicle_cam[:3, 2]
+            half = np.arctan(max(rc.camera.cx + 0.5, rc.camera.width - rc.camera.cx - 0.5) / rc.camera.fx)
+            sectors.append((float(np.arctan2(forward[1], forward[0])), float(half + margin)))
+        return sectors
 
     def __len__(self) -> int:
         return self.frames
@@ -105,6 +115,10 @@ class DriveSimulator:
 
     def frame(self, index: int) -> DriveFrame:
         """Render frame ``index`` (deterministic: depends only on the preset and the index)."""
+        with threadpool_limits(1):  # BLAS threads only contend on small (N, 3) products (10x slower)
+            return self._frame(index)
+
+    def _frame(self, index: int) -> DriveFrame:
         t = index / self.preset.fps
         T_wv = self.vehicle_pose(index)
         s = START_S + self.preset.speed * t

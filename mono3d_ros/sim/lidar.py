@@ -23,10 +23,15 @@ class LidarModel:
     max_range: float = 80.0
     range_noise: float = 0.02  # metres (gaussian)
 
-    def directions(self) -> np.ndarray:
-        """Unit ray directions (beams*columns, 3) in the LiDAR frame (x forward, y left, z up)."""
+    def directions(self, sectors: list[tuple[float, float]] | None = None) -> np.ndarray:
+        """Unit ray directions (beams*columns, 3) in the LiDAR frame (x forward, y left, z up), only the
+        columns inside the azimuth ``sectors`` (centre, half width in radians) if given: rays no camera
+        can see are not cast."""
         el = np.radians(np.linspace(self.elevation_max_deg, self.elevation_min_deg, self.beams))
         az = np.radians(np.arange(-180.0, 180.0, self.azimuth_step_deg))
+        if sectors is not None:
+            near = [np.abs(np.angle(np.exp(1j * (az - centre)))) <= half for centre, half in sectors]
+            az = az[np.any(near, axis=0)]
         e, a = np.meshgrid(el, az, indexing="ij")
         return np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], -1).reshape(-1, 3)
 
