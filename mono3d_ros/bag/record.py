@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import queue
 import re
+import sys
 import threading
 import time
 from collections import Counter
@@ -77,6 +78,7 @@ class _Recording:
         self.writer = writer
         self.summary = summary
         self.subscribed: set[str] = set()
+        self.skipped: set[str] = set()
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._write_loop, name="mono3d-record-writer", daemon=True)
@@ -86,12 +88,16 @@ class _Recording:
     def error(self) -> BaseException | None:
         return self._error
 
-    def subscribe(self, topic: str, msgtype: str) -> None:
-        """Add ``topic`` to the bag and start receiving it."""
+    def subscribe(self, topic: str, types: list[str]) -> None:
+        """Add ``topic`` (offered with ``types`` on the graph) to the bag and start receiving it."""
         if topic in self.subscribed:
             return
+        if len(types) != 1:
+            raise UserError(f"cannot record {topic}: it has several types on the graph ({', '.join(types)})")
+        msgtype = types[0]
         if msgtype not in typestore().fielddefs:
             raise UserError(f"cannot record {topic}: type {msgtype} has no message definition in rosbags")
+        cls = message_class(msgtype)
         offered = [info.qos_profile for info in self.node.get_publishers_info_by_topic(topic)]
         self.writer.add_topic(topic, msgtype, [from_rclpy(p) for p in offered])
 
@@ -100,8 +106,21 @@ class _Recording:
             self._queue.put((topic, info.get("received_timestamp") or time.time_ns(), data, msgtype))
             self.summary.peak_backlog = max(self.summary.peak_backlog, self._queue.qsize())
 
-        self.node.create_subscription(message_class(msgtype), topic, on_message, record_profile(offered), raw=True)
+        self.node.create_subscription(cls, topic, on_message, record_profile(offered), raw=True)
         self.subscribed.add(topic)
+
+    def subscribe_all(self, found: dict[str, list[str]], strict: bool) -> None:
+        """Subscribe to every topic in ``found``; unless ``strict``, skip (and say so once) what cannot be recorded."""
+        for topic, types in found.items():
+            if topic in self.skipped:
+                continue
+            try:
+                self.subscribe(topic, types)
+            except UserError as exc:
+                if strict:
+                    raise
+                self.skipped.add(topic)
+                print(f"mono3d record: skipping {topic}: {exc}", file=sys.stderr, flush=True)
 
     def _write_loop(self) -> None:
         while (item := self._queue.get()) is not None:
@@ -121,24 +140,18 @@ def _graph_types(node: Node) -> dict[str, list[str]]:
     return dict(node.get_topic_names_and_types())
 
 
-def _wanted(options: RecordOptions, graph: dict[str, list[str]]) -> dict[str, str]:
-    """Topic -> type of what to record among the topics now on the graph."""
+def _wanted(options: RecordOptions, graph: dict[str, list[str]]) -> dict[str, list[str]]:
+    """Topic -> types of what to record among the topics now on the graph."""
     if options.all_topics:
         names = list(graph)
     elif options.regex is not None:
         names = [t for t in graph if re.search(options.regex, t)]
     else:
         names = [t for t in options.topics if t in graph]
-    chosen = {}
-    for name in names:
-        types = graph[name]
-        if len(types) != 1:
-            raise UserError(f"topic {name} has several types on the graph ({', '.join(types)})")
-        chosen[name] = types[0]
-    return chosen
+    return {name: graph[name] for name in names}
 
 
-def _discover(node: Node, options: RecordOptions, stop: threading.Event) -> dict[str, str]:
+def _discover(node: Node, options: RecordOptions, stop: threading.Event) -> dict[str, list[str]]:
     """Wait until every explicitly named topic is on the graph; raise ``UserError`` after the timeout."""
     deadline = time.monotonic() + options.discovery_timeout_s
     while True:
@@ -151,6 +164,11 @@ def _discover(node: Node, options: RecordOptions, stop: threading.Event) -> dict
             raise UserError(f"topic {', '.join(missing)} not found on the ROS graph after "
                             f"{options.discovery_timeout_s:g} s (is its publisher running, same ROS_DOMAIN_ID?)")
         time.sleep(0.05)
+
+
+def _dynamic(options: RecordOptions) -> bool:
+    """Whether topics are chosen by pattern (and picked up when they appear) rather than by name."""
+    return options.all_topics or options.regex is not None
 
 
 def _check_options(options: RecordOptions) -> None:
@@ -179,8 +197,7 @@ def record(out: str | Path, options: RecordOptions) -> RecordSummary:
         with BagWriter(out, storage=options.storage) as writer:
             recording = _Recording(node, writer, summary)
             try:
-                for topic, msgtype in found.items():
-                    recording.subscribe(topic, msgtype)
+                recording.subscribe_all(found, strict=not _dynamic(options))
                 summary.stopped_by = _spin(executor, node, recording, options, stop)
                 if summary.stopped_by != "max messages":
                     _drain(executor, summary)
@@ -197,7 +214,7 @@ def _spin(executor: SingleThreadedExecutor, node: Node, recording: _Recording, o
     """Receive until something says stop; returns what did."""
     start = time.monotonic()
     next_discovery = start + _REDISCOVER_S
-    dynamic = options.all_topics or options.regex is not None
+    dynamic = _dynamic(options)
     while True:
         if stop.is_set():
             return "signal"
@@ -209,8 +226,7 @@ def _spin(executor: SingleThreadedExecutor, node: Node, recording: _Recording, o
             return "max messages"
         executor.spin_once(timeout_sec=0.05)
         if dynamic and time.monotonic() >= next_discovery:
-            for topic, msgtype in _wanted(options, _graph_types(node)).items():
-                recording.subscribe(topic, msgtype)
+            recording.subscribe_all(_wanted(options, _graph_types(node)), strict=False)
             next_discovery = time.monotonic() + _REDISCOVER_S
 
 
