@@ -151,10 +151,16 @@ def depth_to_compressed_depth(depth: np.ndarray, header: Any | None = None, enco
 
 
 def _decode(data: np.ndarray) -> np.ndarray:
+    """OpenCV's decoding of ``data``, with its own log lines about corrupt data silenced (we raise one)."""
+    logging = cv2.utils.logging
+    level = logging.getLogLevel()
+    logging.setLogLevel(logging.LOG_LEVEL_SILENT)
     try:
         decoded = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
     except cv2.error:
         decoded = None
+    finally:
+        logging.setLogLevel(level)
     if decoded is None:
         raise ValueError(f"could not decode {data.size} bytes of compressed image data")
     return decoded
