@@ -7,8 +7,10 @@ parameters A and B) before a 16-bit PNG; 32FC1 depth is stored as inverse depth 
 """
 from __future__ import annotations
 
+import threading
+from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Iterator
 
 import cv2
 import numpy as np
@@ -152,18 +154,38 @@ def depth_to_compressed_depth(depth: np.ndarray, header: Any | None = None, enco
 
 def _decode(data: np.ndarray) -> np.ndarray:
     """OpenCV's decoding of ``data``, with its own log lines about corrupt data silenced (we raise one)."""
-    logging = cv2.utils.logging
-    level = logging.getLogLevel()
-    logging.setLogLevel(logging.LOG_LEVEL_SILENT)
-    try:
-        decoded = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
-    except cv2.error:
-        decoded = None
-    finally:
-        logging.setLogLevel(level)
+    with _opencv_silenced():
+        try:
+            decoded = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+        except cv2.error:
+            decoded = None
     if decoded is None:
         raise ValueError(f"could not decode {data.size} bytes of compressed image data")
     return decoded
+
+
+_silence_lock = threading.Lock()
+_silence_users = 0
+_saved_log_level = 0
+
+
+@contextmanager
+def _opencv_silenced() -> Iterator[None]:
+    """OpenCV's global log level at silent while any thread is inside (decoding stays parallel)."""
+    global _silence_users, _saved_log_level
+    logging = cv2.utils.logging
+    with _silence_lock:
+        if _silence_users == 0:
+            _saved_log_level = logging.getLogLevel()
+            logging.setLogLevel(logging.LOG_LEVEL_SILENT)
+        _silence_users += 1
+    try:
+        yield
+    finally:
+        with _silence_lock:
+            _silence_users -= 1
+            if _silence_users == 0:
+                logging.setLogLevel(_saved_log_level)
 
 
 def _decoded_encoding(decoded: np.ndarray) -> str:

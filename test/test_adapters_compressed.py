@@ -144,3 +144,24 @@ def test_wrong_decoder_for_the_transport() -> None:
 def test_bad_arrays_raise_value_error(pixels: np.ndarray, encoding: str, codec: str, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         numpy_to_compressed(pixels, encoding, codec=codec)
+
+
+def test_decoding_restores_opencv_log_level_even_from_many_threads() -> None:
+    from concurrent.futures import ThreadPoolExecutor
+
+    logging = cv2.utils.logging
+    before = logging.getLogLevel()
+    good = numpy_to_compressed(smooth_rgb(), "rgb8", codec="png")
+    bad = SimpleNamespace(format="png", data=b"\x89PNG\r\n\x1a\n" + b"x" * 30)
+
+    def decode(i: int) -> bool:
+        try:
+            compressed_to_numpy(good if i % 2 else bad)
+            return True
+        except ValueError:
+            return False
+
+    with ThreadPoolExecutor(4) as pool:
+        results = list(pool.map(decode, range(40)))
+    assert results == [bool(i % 2) for i in range(40)]
+    assert logging.getLogLevel() == before
