@@ -149,3 +149,12 @@ def test_damaged_files_read_or_raise_one_user_error(pristine, suffix, where, fli
                     pass
         except UserError as exc:
             assert "\n" not in str(exc)
+
+
+def test_replay_info_lists_topics_types_counts_and_qos(bag_factory, sample_messages, capsys):
+    from mono3d_ros.cli import main
+
+    assert main(["replay", str(bag_factory(sample_messages)), "--info"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].endswith("25 messages, 0.900 s")
+    assert "  /status  std_msgs/msg/String  5 msgs  qos: not recorded" in out

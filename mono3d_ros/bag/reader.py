@@ -112,6 +112,14 @@ class BagReader:
         """Seconds from the first to the last message."""
         return max(0, self.end_ns - self.start_ns) / 1e9
 
+    def describe(self) -> list[str]:
+        """Human-readable lines: duration, message count, and each topic's type, count and offered QoS."""
+        out = [f"{self.path}: {self.message_count} messages, {self.duration_s:.3f} s"]
+        for info in self.topics.values():
+            qos = ", ".join(sorted({f"{q.reliability.name.lower()}/{q.durability.name.lower()}" for q in info.qos}))
+            out.append(f"  {info.name}  {info.msgtype}  {info.count} msgs  qos: {qos or 'not recorded'}")
+        return out
+
     def check_topics(self, topics: Sequence[str]) -> None:
         """Raise ``UserError`` for a requested topic the bag does not have."""
         missing = [t for t in topics if t not in self.topics]

@@ -41,10 +41,11 @@ _RELIABLE = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000, reliability=R
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frames", type=int, default=600, help="frames in the generated 10 Hz replay bag")
-    parser.add_argument("--width", type=int, default=320)
-    parser.add_argument("--height", type=int, default=96)
+    parser.add_argument("--width", type=int, default=320, help="image width of both tests (not with --large)")
+    parser.add_argument("--height", type=int, default=96, help="image height of both tests (not with --large)")
     parser.add_argument("--record-hz", type=float, default=100.0, help="publishing rate of the recording test")
-    parser.add_argument("--record-seconds", type=float, default=20.0, help="length of the recording test")
+    parser.add_argument("--record-seconds", type=float, default=20.0,
+                        help="length of the recording test (--large: 60)")
     parser.add_argument("--large", action="store_true",
                         help="recording test with 640x192 rgb8 + 32FC1 depth at 100 Hz for 60 s (issue 7)")
     add_json_argument(parser)

@@ -3,11 +3,13 @@ from __future__ import annotations
 
 import argparse
 
+from mono3d_ros.bag.reader import BagReader
 from mono3d_ros.bag.replay import ReplayOptions, parse_remaps, replay
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bag", help="rosbag2 directory, or a .mcap / .db3 file")
+    parser.add_argument("--info", action="store_true", help="only list the bag's topics, types, counts and QoS")
     parser.add_argument("--rate", type=float, default=1.0, help="playback speed: 1 = real time, 0 = as fast as possible")
     parser.add_argument("--loop", action="store_true", help="start again at the end until interrupted")
     parser.add_argument("--clock", action="store_true", help="publish /clock at bag time (for use_sim_time)")
@@ -27,6 +29,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.info:
+        with BagReader(args.bag) as reader:
+            print("\n".join(reader.describe()))
+        return 0
     summary = replay(args.bag, ReplayOptions(
         rate=args.rate, loop=args.loop, clock=args.clock, topics=args.topics, remap=parse_remaps(args.remap),
         start_offset_s=args.start_offset, duration_s=args.duration,
