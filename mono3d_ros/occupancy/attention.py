@@ -21,8 +21,11 @@ import torch.nn as nn
 def linear_attention(q: torch.Tensor, k: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
     """Linear attention over the point axis -2: q, k, v (..., W, D) -> (..., W, D)."""
     scale = 1.0 / math.sqrt(q.shape[-1])
-    context = torch.softmax(k * scale, dim=-2).transpose(-1, -2) @ v  # (..., D, D)
-    return torch.softmax(q * scale, dim=-1) @ context
+    q_soft = torch.softmax(q * scale, dim=-1)
+    k_soft = torch.softmax(k * scale, dim=-2).transpose(-1, -2)
+    if q.shape[-2] < q.shape[-1]:  # short windows: (Q K^T) V costs W^2 D instead of W D^2, same result
+        return (q_soft @ k_soft) @ v
+    return q_soft @ (k_soft @ v)
 
 
 class CrossTaskAttention(nn.Module):

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import torch
 
+from mono3d_ros.depth.checkpoint import read_torch_file
 from mono3d_ros.errors import UserError
 from mono3d_ros.occupancy.config import OccupancyConfig
 from mono3d_ros.occupancy.model import OccupancyNet
@@ -39,12 +40,7 @@ def save_checkpoint(path: Path, model: OccupancyNet, segmenter: Segmenter | None
 
 def read_checkpoint(path: Path) -> dict:
     """The raw checkpoint dict, checked for format and version."""
-    if not Path(path).is_file():
-        raise UserError(f"occupancy checkpoint {path} not found")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    except (OSError, RuntimeError, EOFError) as exc:
-        raise UserError(f"cannot read occupancy checkpoint {path}: {exc}") from None
+    ckpt = read_torch_file(path, "occupancy checkpoint")
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT or ckpt.get("version") != VERSION:
         raise UserError(f"{path} is not a mono3d_ros occupancy checkpoint (version {VERSION})")
     return ckpt

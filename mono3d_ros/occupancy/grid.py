@@ -72,48 +72,97 @@ class GridResult:
         return np.where(self.density >= threshold, self.classes, 0).astype(np.uint8)
 
 
-class GridQuery:
-    """Precomputed query layout for one grid and camera; :meth:`__call__` runs it for one encoded image."""
+@dataclass
+class _Windows:
+    """Query windows of one grid: points (R, w, 3), in-frustum flags (R, w), flat [x, y, z] ids (R, w)."""
 
-    def __init__(self, spec: GridSpec, camera: PinholeCamera, window: int = 8, chunk: int = 262144) -> None:
-        X, Y, Z = spec.shape
-        if X % window:
-            raise ValueError(f"grid x size {X} must be a multiple of the attention window {window}")
+    points: torch.Tensor
+    inside: torch.Tensor
+    index: torch.Tensor
+
+
+def _windows(spec: GridSpec, camera: PinholeCamera, window: int) -> _Windows:
+    """Windows of ``window`` voxels along x that touch the frustum, in the image's raster order."""
+    X, Y, Z = spec.shape
+    if X % window:
+        raise ValueError(f"grid x size {X} must be a multiple of the attention window {window}")
+    fov = frustum_mask(spec, camera).transpose(1, 2, 0).reshape(-1, window)
+    centres = spec.centres_camera().astype(np.float32).transpose(1, 2, 0, 3).reshape(-1, window, 3)
+    index = np.arange(X * Y * Z).reshape(X, Y, Z).transpose(1, 2, 0).reshape(-1, window)
+    keep = fov.any(axis=1)
+    points, fov, index = centres[keep], fov[keep], index[keep]
+    # raster order of each window's middle voxel: feature lookups hit nearby memory (grid_sample ~3x faster)
+    uv, _ = camera.project(points[:, window // 2].astype(np.float64))
+    col = np.clip(np.round(uv[:, 0]), 0, camera.width - 1)
+    row = np.clip(np.round(uv[:, 1]), 0, camera.height - 1)
+    order = np.argsort(row * camera.width + col, kind="stable")
+    return _Windows(torch.from_numpy(np.ascontiguousarray(points[order])), torch.from_numpy(fov[order]),
+                    torch.from_numpy(index[order]))
+
+
+class GridQuery:
+    """Precomputed query layout for one grid and camera; :meth:`__call__` runs it for one encoded image.
+
+    ``coarse_to_fine``: first query a grid of twice the voxel size, then query at full resolution only
+    the windows touching coarse voxels with ``density >= coarse_fraction * threshold`` (dilated by one
+    coarse voxel); other voxels keep their parent's (sub-threshold) density.  An approximation that
+    skips most of the empty space; ``agreement`` in the benchmark measures it against the direct query.
+    """
+
+    def __init__(self, spec: GridSpec, camera: PinholeCamera, window: int = 8, chunk: int = 131072,
+                 coarse_to_fine: bool = False, coarse_fraction: float = 0.5) -> None:
         self.spec, self.camera, self.window, self.chunk = spec, camera, window, chunk
         self.fov = frustum_mask(spec, camera)
-        # windows along x: (Y, Z, X / w, w)
-        self.centres = spec.centres_camera().astype(np.float32)                             # (X, Y, Z, 3)
-        centres = self.centres.transpose(1, 2, 0, 3).reshape(Y, Z, X // window, window, 3)
-        fov_w = self.fov.transpose(1, 2, 0).reshape(Y, Z, X // window, window)
-        keep = fov_w.any(axis=-1).reshape(-1)
-        index = np.arange(X * Y * Z).reshape(X, Y, Z).transpose(1, 2, 0).reshape(-1, window)[keep]
-        points = centres.reshape(-1, window, 3)[keep]
-        # windows in the image's raster order of their middle voxel: feature lookups then hit nearby
-        # memory (about 3x faster grid_sample than grid order)
-        uv, _ = camera.project(points[:, window // 2].astype(np.float64))
-        col = np.clip(np.round(uv[:, 0]), 0, camera.width - 1)
-        row = np.clip(np.round(uv[:, 1]), 0, camera.height - 1)
-        order = np.argsort(row * camera.width + col, kind="stable")
-        self.points = torch.from_numpy(np.ascontiguousarray(points[order]))                  # (R, w, 3)
-        self.inside = torch.from_numpy(fov_w.reshape(-1, window)[keep][order])                # (R, w)
-        self.index = torch.from_numpy(index[order])                                          # flat [x, y, z] ids
+        self.centres = spec.centres_camera().astype(np.float32)
+        self.fine = _windows(spec, camera, window)
+        self.coarse = None
+        self.coarse_fraction = coarse_fraction
+        if coarse_to_fine:
+            if any(n % 2 for n in spec.shape):
+                raise ValueError(f"coarse-to-fine needs even grid sizes, got {spec.shape}")
+            self.coarse_spec = GridSpec(spec.origin, 2 * spec.voxel_size, tuple(n // 2 for n in spec.shape),
+                                        spec.grid_to_camera)
+            self.coarse = _windows(self.coarse_spec, camera, window)
+            X, Y, Z = spec.shape
+            ijk = np.stack(np.unravel_index(self.fine.index.numpy(), (X, Y, Z)), axis=-1) // 2
+            self.parent = torch.from_numpy(np.ravel_multi_index(tuple(np.moveaxis(ijk, -1, 0)), self.coarse_spec.shape))
 
     @property
     def num_points(self) -> int:
-        return int(self.points.shape[0] * self.window)
+        """Points of a direct (single-level) query."""
+        return int(self.fine.points.shape[0] * self.window)
+
+    def _query(self, model: OccupancyNet, state: FieldState, win: _Windows, rows: torch.Tensor | None,
+               density: torch.Tensor, classes: torch.Tensor) -> int:
+        """Fill flat ``density``/``classes`` for the windows ``rows`` (all if None); returns points queried."""
+        sel = torch.arange(win.points.shape[0]) if rows is None else rows
+        per_chunk = max(1, self.chunk // self.window)
+        for start in range(0, len(sel), per_chunk):
+            r = sel[start:start + per_chunk]
+            out = model.query(state, win.points[r][None])
+            idx = win.index[r].reshape(-1)
+            density[idx] = torch.where(win.inside[r].reshape(-1), out.sigma[0].reshape(-1), 0.0)
+            classes[idx] = out.logits[0].argmax(dim=-1).to(torch.uint8).reshape(-1)
+        return int(len(sel) * self.window)
 
     @torch.no_grad()
     def __call__(self, model: OccupancyNet, state: FieldState, threshold: float) -> GridResult:
         X, Y, Z = self.spec.shape
         density = torch.zeros(X * Y * Z)
         classes = torch.zeros(X * Y * Z, dtype=torch.uint8)
-        per_chunk = max(1, self.chunk // self.window)
-        for start in range(0, self.points.shape[0], per_chunk):
-            out = model.query(state, self.points[start:start + per_chunk][None])
-            idx = self.index[start:start + per_chunk].reshape(-1)
-            inside = self.inside[start:start + per_chunk].reshape(-1)
-            density[idx] = torch.where(inside, out.sigma[0].reshape(-1), 0.0)
-            classes[idx] = out.logits[0].argmax(dim=-1).to(torch.uint8).reshape(-1)
+        if self.coarse is None:
+            self.last_points = self._query(model, state, self.fine, None, density, classes)
+        else:
+            n_coarse = X * Y * Z // 8
+            d_c, c_c = torch.zeros(n_coarse), torch.zeros(n_coarse, dtype=torch.uint8)
+            queried = self._query(model, state, self.coarse, None, d_c, c_c)
+            cand = (d_c >= self.coarse_fraction * threshold).float().reshape(1, 1, *self.coarse_spec.shape)
+            cand = torch.nn.functional.max_pool3d(cand, 3, 1, 1).reshape(-1) > 0
+            parent = self.parent
+            density[self.fine.index.reshape(-1)] = d_c[parent.reshape(-1)]
+            classes[self.fine.index.reshape(-1)] = c_c[parent.reshape(-1)]
+            rows = torch.nonzero(cand[parent].any(dim=1)).reshape(-1)
+            self.last_points = queried + self._query(model, state, self.fine, rows, density, classes)
         density_np = density.numpy().reshape(X, Y, Z)
         classes_np = classes.numpy().reshape(X, Y, Z)
         labels = np.where(density_np >= threshold, classes_np, 0).astype(np.uint8)

@@ -14,6 +14,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from mono3d_ros.depth.checkpoint import read_torch_file
 from mono3d_ros.errors import UserError
 from mono3d_ros.labels import NUM_SSC_CLASSES
 from mono3d_ros.occupancy.encoder import FeatureNet
@@ -53,10 +54,7 @@ def save_segmenter(model: Segmenter, path: Path, training_command: str = "", met
 
 def load_segmenter(path: Path) -> Segmenter:
     """A frozen (eval, no grad) segmenter from a checkpoint file."""
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    except (OSError, RuntimeError, EOFError) as exc:
-        raise UserError(f"cannot read segmenter checkpoint {path}: {exc}") from None
+    ckpt = read_torch_file(path, "segmenter checkpoint")
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         raise UserError(f"{path} is not a mono3d_ros segmenter checkpoint")
     model = Segmenter(ckpt["num_classes"])

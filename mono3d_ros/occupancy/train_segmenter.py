@@ -75,6 +75,6 @@ def run(args: argparse.Namespace) -> int:
             bar.set_postfix(loss=f"{loss.item():.3f}")
         metrics = evaluate_segmenter(model, val_images, val_labels)
         print(f"epoch {epoch + 1}: validation mIoU {metrics['miou']:.4f}")
-    save_segmenter(model, args.out, command_line("mono3d train segmenter", args), metrics)
+        save_segmenter(model, args.out, command_line("mono3d train segmenter", args), metrics | {"epoch": epoch + 1})
     print(f"wrote {args.out}")
     return 0

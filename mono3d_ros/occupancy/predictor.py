@@ -1,0 +1,85 @@
+"""Single-image semantic occupancy for callers such as the ROS node: image + camera in, grid out.
+
+``OccupancyPredictor.predict(image_rgb, camera, semantic=None)`` resizes the image to the network's
+input size (the camera is scaled with it), encodes it once (fusing the given class-id image, or the
+checkpoint's own segmenter, when the model fuses semantics) and queries the grid in the frustum.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from mono3d_ros import PACKAGE_ROOT
+from mono3d_ros.camera import PinholeCamera
+from mono3d_ros.occupancy.checkpoint import build_model, read_checkpoint
+from mono3d_ros.occupancy.grid import GridQuery, GridResult, GridSpec
+from mono3d_ros.occupancy.model import OccupancyNet
+from mono3d_ros.occupancy.sampling import normalise_intrinsics
+from mono3d_ros.occupancy.segmenter import Segmenter, one_hot
+
+DEFAULT_WEIGHTS = PACKAGE_ROOT / "weights" / "occ_mtocc.pt"
+
+
+class OccupancyPredictor:
+    """A trained field plus the grid geometry, density threshold and cached query layouts."""
+
+    def __init__(self, model: OccupancyNet, segmenter: Segmenter | None, input_size: tuple[int, int],
+                 threshold: float, spec: GridSpec | None = None, coarse_to_fine: bool = True) -> None:
+        if model.cfg.semantic_fusion and segmenter is None:
+            raise ValueError("a model that fuses semantics needs its segmenter")
+        self.model, self.segmenter = model.eval(), segmenter
+        self.input_size = (int(input_size[0]), int(input_size[1]))
+        self.threshold = float(threshold)
+        self.spec = spec or GridSpec()
+        self.coarse_to_fine = coarse_to_fine
+        self._queries: dict[tuple, GridQuery] = {}
+
+    @classmethod
+    def from_checkpoint(cls, path: Path = DEFAULT_WEIGHTS, threshold: float | None = None,
+                        spec: GridSpec | None = None, coarse_to_fine: bool = True) -> "OccupancyPredictor":
+        """Load a checkpoint; ``threshold`` None keeps the one chosen on validation at training time."""
+        ckpt = read_checkpoint(path)
+        model, segmenter = build_model(ckpt)
+        return cls(model, segmenter, tuple(ckpt["input_size"]), ckpt["threshold"] if threshold is None else threshold,
+                   spec, coarse_to_fine)
+
+    def _query(self, camera: PinholeCamera) -> GridQuery:
+        key = (camera.width, camera.height, tuple(np.round(camera.K.ravel(), 6)))
+        if key not in self._queries:
+            self._queries = {key: GridQuery(self.spec, camera, self.model.cfg.attention_window,
+                                            coarse_to_fine=self.coarse_to_fine)}
+        return self._queries[key]
+
+    @torch.no_grad()
+    def predict(self, image_rgb: np.ndarray, camera: PinholeCamera, semantic: np.ndarray | None = None) -> GridResult:
+        """Grid of an RGB uint8 image (H, W, 3) seen by ``camera``; ``semantic``: optional (H, W) class ids."""
+        image_rgb = np.asarray(image_rgb)
+        if image_rgb.ndim != 3 or image_rgb.shape[2] != 3:
+            raise ValueError(f"expected an RGB image (H, W, 3), got shape {image_rgb.shape}")
+        if image_rgb.shape[:2] != (camera.height, camera.width):
+            raise ValueError(f"image is {image_rgb.shape[1]}x{image_rgb.shape[0]} but the camera is "
+                             f"{camera.width}x{camera.height}")
+        W, H = self.input_size
+        cam = camera.scaled(W, H)
+        img = cv2.resize(image_rgb, (W, H), interpolation=cv2.INTER_AREA) if (camera.width, camera.height) != (W, H) else image_rgb
+        x = torch.from_numpy(np.ascontiguousarray(img)).permute(2, 0, 1)[None].float() / 255.0
+        onehot = None
+        if self.model.cfg.semantic_fusion:
+            if semantic is not None:
+                sem = np.asarray(semantic)
+                if sem.shape != (camera.height, camera.width):
+                    raise ValueError(f"semantic image {sem.shape} does not match the camera {camera.height}x{camera.width}")
+                sem = cv2.resize(sem.astype(np.uint8), (W, H), interpolation=cv2.INTER_NEAREST)
+                labels = torch.from_numpy(sem)[None].long()
+            else:
+                labels = self.segmenter.predict(x)
+            onehot = one_hot(labels, self.model.cfg.num_classes)
+        K_norm = normalise_intrinsics(torch.from_numpy(cam.K).float()[None], W, H)
+        state = self.model.encode(x, K_norm, onehot)
+        return self._query(cam)(self.model, state, self.threshold)
+
+
+__all__ = ["OccupancyPredictor", "DEFAULT_WEIGHTS"]

@@ -1,0 +1,151 @@
+"""Model, grid inference, predictor, training step and checkpoint of the occupancy field (tiny sizes)."""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from mono3d_ros.camera import PinholeCamera
+from mono3d_ros.errors import UserError
+from mono3d_ros.occupancy.checkpoint import build_model, read_checkpoint, save_checkpoint
+from mono3d_ros.occupancy.config import PRESETS, OccupancyConfig
+from mono3d_ros.occupancy.data import MultiViewSample
+from mono3d_ros.occupancy.grid import GridQuery, GridSpec, frustum_mask
+from mono3d_ros.occupancy.model import OccupancyNet
+from mono3d_ros.occupancy.predictor import OccupancyPredictor
+from mono3d_ros.occupancy.sampling import normalise_intrinsics, point_code, project_normalised, sample_features
+from mono3d_ros.occupancy.segmenter import Segmenter
+from mono3d_ros.occupancy.train import prepare, training_step
+
+W, H = 128, 64
+CAM = PinholeCamera(np.array([[80.0, 0, 63.5], [0, 80.0, 31.5], [0, 0, 1]]), W, H)
+K_NORM = normalise_intrinsics(torch.tensor(CAM.K, dtype=torch.float32)[None], W, H)
+SPEC = GridSpec(origin=(0.0, -3.2, -1.6), voxel_size=0.2, shape=(32, 32, 16))
+
+
+def _model(name: str = "mtocc", **overrides) -> OccupancyNet:
+    torch.manual_seed(0)
+    return OccupancyNet(replace(PRESETS[name], **overrides)).eval()
+
+
+def _encode(model: OccupancyNet):
+    onehot = torch.zeros(1, 16, H, W) if model.cfg.semantic_fusion else None
+    return model.encode(torch.rand(1, 3, H, W), K_NORM, onehot)
+
+
+def test_query_equals_first_layer_on_concatenated_feature_and_encoding():
+    model = _model("s4c")
+    with torch.no_grad():
+        feats = model.features(torch.rand(1, 3, H, W))
+        state = model.encode(torch.rand(1, 3, H, W), K_NORM)
+        state.lifted = model.lift(feats)
+        pts = torch.tensor([[[[0.5, 0.2, 6.0], [-1.0, 0.3, 12.0]]]])
+        out = model.query(state, pts)
+        uv, z, invalid = project_normalised(pts.reshape(1, 2, 3), K_NORM)
+        x = torch.cat([sample_features(feats, uv), point_code(uv, z, 3.0, 80.0)], -1)
+        weight = torch.cat([model.lift.weight[:, :, 0, 0], model.code.weight], 1)  # Linear(103-equivalent)
+        hidden = torch.relu(x @ weight.T + model.code.bias)
+        sigma = torch.nn.functional.softplus(model.density_out(hidden[..., :32]))
+    assert torch.allclose(out.sigma.reshape(-1), sigma.reshape(-1), atol=1e-5)
+    assert not invalid.any() and out.logits.shape == (1, 1, 2, 16)
+
+
+def test_attention_window_must_divide_samples():
+    model = _model("attn")
+    with pytest.raises(ValueError):
+        model.query(_encode(model), torch.rand(1, 2, 12, 3) + torch.tensor([0, 0, 4.0]))
+
+
+def _force_density(model: OccupancyNet, value: float, cls: int = 7) -> None:
+    with torch.no_grad():
+        model.density_out.weight.zero_()
+        model.density_out.bias.fill_(float(np.log(np.expm1(value))))  # softplus^-1
+        model.semantic_out.weight.zero_()
+        model.semantic_out.bias.zero_()
+        model.semantic_out.bias[cls] = 5.0
+
+
+@pytest.mark.parametrize("coarse", [False, True])
+def test_grid_query_labels_only_the_frustum(coarse):
+    model = _model("mtocc")
+    _force_density(model, 2.0)
+    query = GridQuery(SPEC, CAM, 8, chunk=4096, coarse_to_fine=coarse)
+    res = query(model, _encode(model), threshold=1.0)
+    fov = frustum_mask(SPEC, CAM)
+    assert res.labels.shape == SPEC.shape and 0 < fov.mean() < 1
+    assert np.array_equal(res.labels > 0, fov) and (res.labels[fov] == 7).all()
+    assert np.allclose(res.density[fov], 2.0, atol=1e-4) and (res.density[~fov] == 0).all()
+    assert len(res.occupied_centres) == fov.sum() and (res.occupied_centres[:, 2] > 0).all()
+    assert (res.labels_at(3.0) == 0).all()
+    _force_density(model, 0.1)
+    assert (query(model, _encode(model), threshold=1.0).labels == 0).all()
+
+
+def test_coarse_to_fine_queries_fewer_points_on_sparse_scene():
+    model = _model("s4c")
+    _force_density(model, 0.01)  # empty space everywhere: only the coarse level is queried
+    direct, c2f = GridQuery(SPEC, CAM, 8), GridQuery(SPEC, CAM, 8, coarse_to_fine=True)
+    state = _encode(model)
+    a, b = direct(model, state, 1.0), c2f(model, state, 1.0)
+    assert np.array_equal(a.labels, b.labels)
+    assert c2f.last_points < direct.last_points / 4
+
+
+def test_predictor_resizes_and_accepts_external_semantics():
+    model = _model("mtocc")
+    _force_density(model, 2.0)
+    pred = OccupancyPredictor(model, Segmenter(), (W, H), threshold=1.0, spec=SPEC, coarse_to_fine=False)
+    big = CAM.scaled(2 * W, 2 * H)
+    res = pred.predict(np.zeros((2 * H, 2 * W, 3), np.uint8), big, semantic=np.full((2 * H, 2 * W), 7, np.uint8))
+    assert np.array_equal(res.labels > 0, frustum_mask(SPEC, CAM.scaled(W, H)))
+    with pytest.raises(ValueError):
+        pred.predict(np.zeros((H, W, 3), np.uint8), big)
+    with pytest.raises(ValueError):
+        OccupancyPredictor(model, None, (W, H), 1.0)
+
+
+def _sample(views: int = 4) -> MultiViewSample:
+    rng = np.random.default_rng(0)
+    poses = np.stack([np.eye(4)] * views)
+    for v in range(views):
+        poses[v, 0, 3] = 0.5 * (v % 2)
+        poses[v, 2, 3] = 1.0 * (v // 2)
+    return MultiViewSample(rgb=rng.integers(0, 255, (views, H, W, 3), dtype=np.uint8), K=np.stack([CAM.K] * views),
+                           cam_to_ref=poses, semantic=rng.integers(0, 16, (views, H, W), dtype=np.uint8),
+                           depth=np.full((views, H, W), 8.0, np.float32))
+
+
+def test_training_step_all_components_backpropagates():
+    torch.manual_seed(0)
+    cfg = replace(PRESETS["mtocc"])
+    model = OccupancyNet(cfg)
+    segmenter = Segmenter().eval()
+    p = prepare(_sample(), cfg, segmenter, lambda images, s: torch.from_numpy(s.depth))
+    assert p.labels.shape == (4, H, W) and p.onehot.shape == (1, 16, H, W)
+    gen = torch.Generator().manual_seed(0)
+    weights = {"photo": 1.0, "smooth": 1e-3, "semantic": 0.02, "depth": 0.01}
+    losses = training_step(model, p, num_patches=4, num_samples=16, weights=weights, generator=gen)
+    assert set(losses) == {"photo", "smooth", "semantic", "depth", "total"}
+    assert all(torch.isfinite(v) for v in losses.values())
+    losses["total"].backward()
+    grads = [q.grad for q in model.parameters() if q.grad is not None]
+    assert model.attention.q["density"].weight.grad is not None and model.features.fusion.weight.grad is not None
+    assert len(grads) > 10 and all(torch.isfinite(g).all() for g in grads)
+
+
+def test_checkpoint_roundtrip(tmp_path):
+    model = _model("fusion")
+    seg = Segmenter().eval()
+    path = tmp_path / "occ.pt"
+    save_checkpoint(path, model, seg, (W, H), 0.3, epoch=1, step=5, metrics={}, training_command="x")
+    ckpt = read_checkpoint(path)
+    loaded, loaded_seg = build_model(ckpt)
+    assert loaded.cfg == model.cfg and ckpt["threshold"] == 0.3 and loaded_seg is not None
+    for a, b in zip(model.state_dict().values(), loaded.state_dict().values()):
+        assert torch.equal(a, b)
+    assert OccupancyConfig.from_dict(model.cfg.to_dict()) == model.cfg
+    (tmp_path / "bad.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(UserError):
+        read_checkpoint(tmp_path / "bad.pt")
