@@ -34,6 +34,8 @@ def camera_info_to_camera(msg: Any, width: int | None = None, height: int | None
     D = np.asarray(msg.d, dtype=np.float64)
     if not (np.isfinite(K).all() and np.isfinite(D).all()):
         raise ValueError("CameraInfo K or D holds NaN or infinite values")
+    if not np.allclose(K[2], (0.0, 0.0, 1.0), rtol=0.0, atol=1e-9):
+        raise ValueError(f"CameraInfo camera matrix last row is {tuple(K[2].tolist())}, expected (0, 0, 1)")
     camera = PinholeCamera(K, info_width, info_height, D, str(msg.distortion_model))
     camera = _binned(_region_of_interest(camera, msg.roi), int(msg.binning_x), int(msg.binning_y))
     if width is None and height is None:

@@ -92,6 +92,7 @@ def test_default_message_is_reported_as_missing(flavor: str) -> None:
     (lambda m: setattr(m, "width", 0), "missing or all zeros"),
     (lambda m: setattr(m, "k", [np.nan] + [0.0] * 8), "NaN or infinite"),
     (lambda m: setattr(m, "k", [-5.0, 0, 1, 0, 5.0, 1, 0, 0, 1]), "positive focal"),
+    (lambda m: setattr(m, "k", [5.0, 0, 1, 0, 5.0, 1, 0, 0, 0]), "last row"),
     (lambda m: setattr(m.roi, "width", 700) or setattr(m.roi, "height", 10), "ROI"),
     (lambda m: setattr(m, "binning_x", 1000), "binning"),
 ])
