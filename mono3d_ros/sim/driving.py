@@ -124,7 +124,9 @@ class DriveSimulator:
         s = START_S + self.preset.speed * t
         dynamic, dynamic_solids = self.world.dynamic_at(t, s)
         scene = self.static_scene.with_dynamic(dynamic)
-        rng = np.random.default_rng([self.preset.seed, 1, index])
+        def rng(stream: int) -> np.random.Generator:  # independent noise per sensor: same seed, same output
+            return np.random.default_rng([self.preset.seed, 1, index, stream])
+
         lights: tuple = ()
         if self.condition.headlights:
             lights += cond.headlights(T_wv)
@@ -132,12 +134,13 @@ class DriveSimulator:
             lights += cond.street_lights(self.world.lamps, T_wv[:3, 3])
         points = None
         if self.lidar:
-            points = scan(scene, T_wv @ lidar_pose(self.preset), self._lidar_dirs, self.lidar_model, rng)
+            points = scan(scene, T_wv @ lidar_pose(self.preset), self._lidar_dirs, self.lidar_model, rng(0))
         cameras = {}
         for rc in self.rig:
             T_wc = T_wv @ rc.T_vehicle_cam
-            view = render_view(scene, rc.camera, T_wc, self.lighting, rng, lights, self._rays[rc.name])
-            rgb = cond.add_rain(view.rgb, self.condition.rain, rng)
+            noise = rng(1 + CAMERA_NAMES.index(rc.name))
+            view = render_view(scene, rc.camera, T_wc, self.lighting, noise, lights, self._rays[rc.name])
+            rgb = cond.add_rain(view.rgb, self.condition.rain, noise)
             lidar_depth = None if points is None else sparse_depth(points, rc.camera, T_wc, view.depth)
             cameras[rc.name] = CameraFrame(rc.name, rc.camera, T_wc, rgb, view.depth, view.semantic, lidar_depth)
         voxels = None
