@@ -9,6 +9,8 @@
 #                       directory); default: the top-level `bag`.  Optional bags may be missing: the
 #                       demo then skips their nodes and says so; a missing required bag is an error.
 #   enabled:            false = not started
+#   managed:            true = the lifecycle variant (`<executable> --managed`): it waits, unconfigured,
+#                       for a lifecycle manager (change_state service) to configure and activate it
 # bag, optional_bags:   the demo's default bag; bags whose absence is not an error
 # duration_s:           the demo replays at most this many seconds of each bag (real time)
 bag: bags/drive_source

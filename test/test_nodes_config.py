@@ -88,6 +88,7 @@ def test_demo_config_names_existing_params_files_and_builds_commands():
     cmd = spec.command()
     assert "__node:=front_depth" in cmd and "camera_height:=1.5" in cmd and "deformable_classes:=[a]" in cmd
     assert "checkpoint:='true'" in cmd  # a string stays a string
+    assert NodeSpec("d", "depth_tta_node", managed=True).command()[1:3] == ["--managed", "--ros-args"]
 
 
 @pytest.mark.parametrize("text, message", [

@@ -140,10 +140,11 @@ def listener() -> Iterator[Listener]:
 
 
 class NodeProcess:
-    def __init__(self, executable: str, *ros_args: str) -> None:
+    def __init__(self, executable: str, *ros_args: str, managed: bool = False) -> None:
         env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(TEST_DIR), os.environ.get("PYTHONPATH", "")]))
         code = f"import sys; from mono3d_ros.nodes.{executable} import main; sys.exit(main())"
-        self.proc = subprocess.Popen([sys.executable, "-c", code, "--ros-args", *ros_args], env=env,
+        flags = ["--managed"] if managed else []
+        self.proc = subprocess.Popen([sys.executable, "-c", code, *flags, "--ros-args", *ros_args], env=env,
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.output = ""
 
@@ -158,8 +159,8 @@ class NodeProcess:
 def start_node() -> Iterator[Callable[..., NodeProcess]]:
     started: list[NodeProcess] = []
 
-    def start(executable: str, *ros_args: str) -> NodeProcess:
-        started.append(NodeProcess(executable, *ros_args))
+    def start(executable: str, *ros_args: str, managed: bool = False) -> NodeProcess:
+        started.append(NodeProcess(executable, *ros_args, managed=managed))
         return started[-1]
 
     yield start
@@ -271,3 +272,37 @@ def test_params_file_lazy_mode_services_and_failed_algorithm(tmp_path, bag_facto
     assert future.result().success is False and "cannot reset" in future.result().message
     assert node.stop() == 0 and "Traceback" not in node.output
     assert "algorithm failed to load (FileNotFoundError" in node.output
+
+
+def test_managed_node_follows_its_lifecycle(bag_factory, run_mono3d, listener, start_node):
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState, GetState
+    from sensor_msgs.msg import Image
+
+    listener.subscribe(Image, "/depth_tta_node/depth")
+    node = start_node("depth_tta_node", *REMAP, "-p", "algorithm:=test_nodes_plugins:constant_depth", managed=True)
+    change = listener.node.create_client(ChangeState, "/depth_tta_node/change_state")
+    get_state = listener.node.create_client(GetState, "/depth_tta_node/get_state")
+    assert change.wait_for_service(timeout_sec=15) and get_state.wait_for_service(timeout_sec=5)
+
+    def call(client, request):
+        future = client.call_async(request)
+        assert listener.wait_for(future.done, timeout=10)
+        return future.result()
+
+    def transition(transition_id: int) -> None:
+        assert call(change, ChangeState.Request(transition=Transition(id=transition_id))).success
+
+    assert call(get_state, GetState.Request()).current_state.label == "unconfigured"
+    assert listener.node.count_publishers("/depth_tta_node/depth") == 0  # nothing exists before configure
+    transition(Transition.TRANSITION_CONFIGURE)
+    transition(Transition.TRANSITION_ACTIVATE)
+    assert call(get_state, GetState.Request()).current_state.label == "active"
+    listener.wait_for_publisher("/depth_tta_node/depth")
+    replay(run_mono3d, bag_factory([m for i in range(8) for m in _frame(i)]))
+    depth = listener.messages["/depth_tta_node/depth"]
+    assert listener.wait_for(lambda: len(depth) >= 6)
+    transition(Transition.TRANSITION_DEACTIVATE)
+    transition(Transition.TRANSITION_CLEANUP)
+    assert listener.wait_for(lambda: listener.node.count_publishers("/depth_tta_node/depth") == 0)
+    assert node.stop(signal.SIGINT) == 0 and "Traceback" not in node.output

@@ -29,7 +29,7 @@ from mono3d_ros.bag.ros import stop_on_signals
 from mono3d_ros.errors import UserError
 
 DEFAULT_CONFIG = Path("config/demo.yaml")
-_NODE_KEYS = {"executable", "params_file", "remap", "parameters", "bag", "enabled"}
+_NODE_KEYS = {"executable", "params_file", "remap", "parameters", "bag", "enabled", "managed"}
 
 
 @dataclass(frozen=True)
@@ -42,10 +42,11 @@ class NodeSpec:
     remap: dict[str, str] = field(default_factory=dict)
     parameters: dict[str, Any] = field(default_factory=dict)
     bag: Path | None = None
+    managed: bool = False
 
     def command(self) -> list[str]:
-        """The console script with its ``--ros-args``."""
-        args = [executable_path(self.executable), "--ros-args"]
+        """The console script with its ``--ros-args`` (``--managed``: the lifecycle variant)."""
+        args = [executable_path(self.executable), *(["--managed"] if self.managed else []), "--ros-args"]
         if self.name != self.executable:
             args += ["-r", f"__node:={self.name}"]
         if self.params_file is not None:
@@ -116,7 +117,8 @@ def load_config(path: str | Path, only: Sequence[str] = ()) -> RunConfig:
                               params_file=params_file,
                               remap={str(k): str(v) for k, v in (entry.get("remap") or {}).items()},
                               parameters=dict(entry.get("parameters") or {}),
-                              bag=Path(entry["bag"]) if entry.get("bag") else bag))
+                              bag=Path(entry["bag"]) if entry.get("bag") else bag,
+                              managed=bool(entry.get("managed", False))))
     duration = data.get("duration_s")
     return RunConfig(path=path, nodes=tuple(nodes), bag=bag,
                      optional_bags=tuple(Path(p) for p in data.get("optional_bags") or ()),

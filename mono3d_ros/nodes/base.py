@@ -38,6 +38,7 @@ headers, so ``use_sim_time`` (rclpy's own parameter) only affects the diagnostic
 from __future__ import annotations
 
 import importlib
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -48,9 +49,14 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
+from rclpy.lifecycle import LifecycleNodeMixin, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle.managed_entity import ManagedEntity
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data)
 from rclpy.qos_overriding_options import QoSOverridingOptions
+from rclpy.subscription import Subscription
+from rclpy.timer import Timer
+from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
@@ -116,16 +122,28 @@ class PerceptionNode(Node):
     INPUTS: ClassVar[tuple[Input, ...]] = ()
     OUTPUTS: ClassVar[tuple[Output, ...]] = ()
 
+    MANAGED: ClassVar[bool] = False  # True in the lifecycle variant made by :func:`managed`
+
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(self.NAME, **kwargs)
         self.params = self._declare_parameters()
-        common = {p.name for p in COMMON_PARAMETERS}
-        self.algorithm, self._algorithm_status = self._load_algorithm(
-            {k: v for k, v in self.params.items() if k not in common})
+        self.algorithm: Algorithm | None = None
+        self._algorithm_status = "not configured"
         self._algorithm_lock = threading.Lock()
         self._stats = NodeStats()
         self._bad_loggers: dict[str, Any] = {}
         self._last_skip = ""
+        self._entities: list[Any] = []  # publishers, subscriptions, timers made by _start
+        self._worker: threading.Thread | None = None
+        self._active = not self.MANAGED
+        if not self.MANAGED:
+            self._start()
+
+    def _start(self) -> None:
+        """Algorithm, topics, timers and the worker (a lifecycle node does this on configure)."""
+        common = {p.name for p in COMMON_PARAMETERS}
+        self.algorithm, self._algorithm_status = self._load_algorithm(
+            {k: v for k, v in self.params.items() if k not in common})
         self._sync = StampSync(
             required=[CAMERA_INFO] + [i.name for i in self.INPUTS if i.required],
             optional=[i.name for i in self.INPUTS if not i.required],
@@ -137,13 +155,32 @@ class PerceptionNode(Node):
         self._subscribe_inputs()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_timer(self.params["diagnostics_period_s"], self._publish_diagnostics, clock=steady)
+        self._entities += list(self._outputs.values()) + [self._diag_pub, self.create_timer(
+            self.params["diagnostics_period_s"], self._publish_diagnostics, clock=steady)]
         if self._sync.optional:
-            self.create_timer(max(self._sync.optional_wait_s / 2, 0.005), self._poll_sync, clock=steady)
+            self._entities.append(self.create_timer(max(self._sync.optional_wait_s / 2, 0.005), self._poll_sync,
+                                                    clock=steady))
         self._worker = threading.Thread(target=self._work, name=f"{self.NAME}-worker", daemon=True)
         self._worker.start()
         self.get_logger().info(f"ready: {self._algorithm_status}; image from "
                                f"{self._image_topic} ({self.params['image_transport']})")
+
+    def _stop(self) -> None:
+        """Undo :meth:`_start`: the worker is joined, topics and timers destroyed, the algorithm dropped."""
+        if self._worker is None:
+            return
+        self._mailbox.close()
+        self._worker.join(timeout=10.0)
+        self._worker = None
+        for entity in self._entities:
+            if isinstance(entity, Subscription):
+                self.destroy_subscription(entity)
+            elif isinstance(entity, Timer):
+                self.destroy_timer(entity)
+            else:
+                self.destroy_publisher(entity)
+        self._entities.clear()
+        self.algorithm, self._algorithm_status = None, "not configured"
 
     # ---- hooks for the node subclasses -------------------------------------------------------------
 
@@ -215,16 +252,17 @@ class PerceptionNode(Node):
             if out.latched:
                 qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
-            publishers[out.name] = self.create_publisher(
+            create = self.create_lifecycle_publisher if self.MANAGED else self.create_publisher
+            publishers[out.name] = create(
                 out.msg_type, f"~/{out.name}", qos,
                 qos_overriding_options=QoSOverridingOptions.with_default_policies())
         return publishers
 
     def _subscribe_inputs(self) -> None:
         def subscribe(msg_type: type, topic: str, stream: str) -> None:
-            self.create_subscription(msg_type, topic, lambda msg: self._on_message(stream, msg),
-                                     qos_profile_sensor_data,
-                                     qos_overriding_options=QoSOverridingOptions.with_default_policies())
+            self._entities.append(self.create_subscription(
+                msg_type, topic, lambda msg: self._on_message(stream, msg), qos_profile_sensor_data,
+                qos_overriding_options=QoSOverridingOptions.with_default_policies()))
 
         if self.params["image_transport"] == "compressed":
             self._image_topic = self.resolve_topic_name(IMAGE) + "/compressed"
@@ -266,6 +304,9 @@ class PerceptionNode(Node):
                 self._skip("internal_error", f"{type(exc).__name__}: {exc}")
 
     def _process(self, paired: Paired) -> None:
+        if not self._active:
+            self._stats.frame_skipped("inactive")
+            return
         if self.params["lazy"] and not any(p.get_subscription_count() for p in self._outputs.values()):
             self._stats.frame_skipped("no_subscribers")
             return
@@ -325,8 +366,7 @@ class PerceptionNode(Node):
 
     def close(self) -> None:
         """Stop the worker (joined) and destroy the node."""
-        self._mailbox.close()
-        self._worker.join(timeout=10.0)
+        self._stop()
         self.destroy_node()
 
 
@@ -345,9 +385,52 @@ def _fmt(value: Any) -> str:
     return f"{value:.3f}" if isinstance(value, float) else str(value)
 
 
-def run_node(node_class: Callable[[], PerceptionNode], args: Sequence[str] | None = None) -> None:
-    """``main()`` of a node: spin until SIGINT/SIGTERM, then join the worker and exit without a traceback."""
-    rclpy.init(args=args)
+class _Managed(LifecycleNodeMixin):
+    """Lifecycle behaviour for a perception node: configure = start (algorithm, topics, worker),
+    activate/deactivate = process or skip frames (counted as ``inactive``), cleanup/shutdown = stop."""
+
+    MANAGED = True
+
+    def __init__(self, **kwargs: Any) -> None:
+        super(ManagedEntity, self).__init__(**kwargs)  # the perception node class (a Node) first
+        LifecycleNodeMixin.__init__(self)
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._start()
+        return super().on_configure(state)
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = True
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = False
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = False
+        self._stop()
+        return super().on_cleanup(state)
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        return self.on_cleanup(state)
+
+
+def managed(node_class: type[PerceptionNode]) -> type[PerceptionNode]:
+    """The lifecycle (managed) variant of a perception node class: same parameters, topics and algorithm."""
+    return type(f"Managed{node_class.__name__}", (_Managed, node_class), {})
+
+
+def run_node(node_class: type[PerceptionNode], args: Sequence[str] | None = None) -> None:
+    """``main()`` of a node: spin until SIGINT/SIGTERM, then join the worker and exit without a traceback.
+
+    ``--managed`` (before ``--ros-args``) starts the lifecycle variant, which waits for configure/activate.
+    """
+    argv = list(sys.argv if args is None else args)
+    if "--managed" in remove_ros_args(argv):
+        node_class = managed(node_class)
+        argv.remove("--managed")
+    rclpy.init(args=argv)
     node = None
     try:
         node = node_class()
@@ -358,5 +441,3 @@ def run_node(node_class: Callable[[], PerceptionNode], args: Sequence[str] | Non
         if node is not None:
             node.close()
         rclpy.try_shutdown()
-
-
