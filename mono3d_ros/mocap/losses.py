@@ -1,11 +1,12 @@
 """Loss terms shared by the three MoCap stages (robustifiers in :mod:`mono3d_ros.mocap.robust`)."""
 from __future__ import annotations
 
+import numpy as np
 import roma
 import torch
 
 from mono3d_ros.mocap.projection import project
-from mono3d_ros.mocap.robust import gmof
+from mono3d_ros.mocap.robust import gmof, gmof_unscaled
 
 
 def reprojection(keypoints_3d: torch.Tensor, target: torch.Tensor, K: torch.Tensor, rho: float = 100.0,
@@ -32,3 +33,44 @@ def reprojection_error_px(keypoints_3d: torch.Tensor, target: torch.Tensor, K: t
 def orientation_change(global_orient: torch.Tensor, previous: torch.Tensor) -> torch.Tensor:
     """(B,) squared Frobenius distance of the rotation matrices (smooth, no wrap-around of the angle)."""
     return (roma.rotvec_to_rotmat(global_orient) - roma.rotvec_to_rotmat(previous)).square().sum((-1, -2))
+
+
+def seen_contact(vertices: torch.Tensor, hits: torch.Tensor, rho: float = 0.05) -> torch.Tensor:
+    """E_obs: body contact vertices (M, 3) to their ray hits (M, 3), GMoF_unscaled per coordinate, averaged."""
+    if len(hits) == 0:
+        return vertices.new_zeros(())
+    return gmof_unscaled(vertices - hits, rho).mean()
+
+
+def nearest_distance(points: torch.Tensor, tree, targets: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
+    """Distances (N,) from points (N, 3) to their nearest ``targets`` vertex (indices from a cKDTree over them;
+    the index search carries no gradient, the distance does)."""
+    _, idx = tree.query(points.detach().numpy().astype(np.float64))
+    idx = np.asarray(idx, dtype=np.int64)
+    return (points - targets[idx]).norm(dim=-1), idx
+
+
+def unseen_contact(vertices: torch.Tensor, tree, targets: torch.Tensor, rho: float = 0.05) -> torch.Tensor:
+    """E_un: Chamfer of the contact vertices without hits (N, 3) to the scene vertices, under GMoF_unscaled."""
+    if len(vertices) == 0:
+        return vertices.new_zeros(())
+    d, _ = nearest_distance(vertices, tree, targets)
+    return gmof_unscaled(d, rho).mean()
+
+
+def penetration(vertices: torch.Tensor, tree, targets: torch.Tensor, target_normals: torch.Tensor,
+                rho: float = 0.05) -> tuple[torch.Tensor, int]:
+    """E_pen: body vertices behind the (current, deformed) scene surface by MoCapDeform's normal test
+    ((s - v) . n_s > 0 for the nearest scene vertex s) pulled to s under GMoF_unscaled; also the count."""
+    d, idx = nearest_distance(vertices, tree, targets)
+    inside = ((targets[idx] - vertices) * target_normals[idx]).sum(-1) > 0
+    if not bool(inside.any()):
+        return vertices.new_zeros(()), 0
+    return gmof_unscaled(d[inside], rho).mean(), int(inside.sum())
+
+
+def temporal(params, previous) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(translation, orientation, pose) change from the previous frame's fit, each (B,)."""
+    return ((params.transl - previous.transl).square().sum(-1),
+            orientation_change(params.global_orient, previous.global_orient),
+            (params.body_pose - previous.body_pose).square().sum((-1, -2)))

@@ -1,0 +1,80 @@
+"""As-rigid-as-possible deformation (Sorkine & Alexa 2007) with cotangent weights, on scipy sparse solves.
+
+Only a region moves: the ``free`` vertices are solved for; every other vertex keeps a given position (handles at
+their targets, the rest of the mesh static).  The system is built on the sub-mesh of the faces touching free
+vertices, so its size is the region's, and the free-free block of the cotangent Laplacian is factorised once per
+(region, constraint set) and reused by every local/global iteration.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import factorized
+
+
+def cotangent_weights(vertices: np.ndarray, faces: np.ndarray) -> sp.csr_matrix:
+    """Symmetric (N, N) matrix of w_ij = (cot a_ij + cot b_ij) / 2 over the edges (one angle on boundary edges)."""
+    n = len(vertices)
+    rows, cols, vals = [], [], []
+    for k in range(3):
+        i, j, o = faces[:, (k + 1) % 3], faces[:, (k + 2) % 3], faces[:, k]  # edge (i, j) opposite vertex o
+        u, v = vertices[i] - vertices[o], vertices[j] - vertices[o]
+        cot = np.einsum("ij,ij->i", u, v) / np.maximum(np.linalg.norm(np.cross(u, v), axis=1), 1e-12)
+        rows += [i, j]
+        cols += [j, i]
+        vals += [0.5 * cot, 0.5 * cot]
+    return sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
+
+
+def _best_rotations(cov: np.ndarray) -> np.ndarray:
+    """Rotations R (N, 3, 3) maximising tr(R S) for covariances S (N, 3, 3) (Kabsch, reflection fixed)."""
+    U, _, Vt = np.linalg.svd(cov)
+    R = np.einsum("nji,nkj->nik", Vt, U)  # V U^T
+    flip = np.linalg.det(R) < 0
+    if flip.any():
+        U[flip, :, -1] *= -1
+        R[flip] = np.einsum("nji,nkj->nik", Vt[flip], U[flip])
+    return R
+
+
+class ArapRegion:
+    """ARAP solver for one region: ``free`` (N,) bool vertices of a mesh (``vertices`` rest, ``faces``)."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray, free: np.ndarray) -> None:
+        free = np.asarray(free, dtype=bool)
+        sub_faces = faces[free[faces].any(1)]
+        self.ids = np.unique(sub_faces)  # sub-mesh vertices: free ones and their constrained neighbours
+        local = np.full(len(vertices), -1)
+        local[self.ids] = np.arange(len(self.ids))
+        self.faces = local[sub_faces]
+        self.rest = np.asarray(vertices, np.float64)[self.ids]
+        W = cotangent_weights(self.rest, self.faces)
+        self.W = W.tocoo()
+        L = (sp.diags(np.asarray(W.sum(1)).ravel()) - W).tocsr()
+        self.free = free[self.ids]
+        f, c = np.flatnonzero(self.free), np.flatnonzero(~self.free)
+        self.f, self.c = f, c
+        self.L_fc = L[f][:, c]
+        self.solve_ff = factorized(L[f][:, f].tocsc()) if len(f) else None
+        self.edges = self.rest[self.W.row] - self.rest[self.W.col]  # p_i - p_j per directed edge
+
+    def solve(self, positions: np.ndarray, iterations: int = 10) -> np.ndarray:
+        """Deformed copy of the full mesh ``positions`` (N, 3): the constrained vertices of the region are read
+        from ``positions``; the free ones are solved for, starting from ``positions``."""
+        out = np.array(positions, dtype=np.float64)
+        if self.solve_ff is None:
+            return out
+        p = out[self.ids]
+        w, i, j = self.W.data, self.W.row, self.W.col
+        for _ in range(iterations):
+            moved = p[i] - p[j]
+            cov = np.zeros((len(p), 3, 3))
+            np.add.at(cov, i, w[:, None, None] * np.einsum("ea,eb->eab", self.edges, moved))
+            R = _best_rotations(cov)
+            rhs_edges = 0.5 * w[:, None] * np.einsum("eab,eb->ea", R[i] + R[j], self.edges)
+            b = np.zeros_like(p)
+            np.add.at(b, i, rhs_edges)
+            b_f = b[self.f] - self.L_fc @ p[self.c]
+            p[self.f] = np.column_stack([self.solve_ff(b_f[:, k]) for k in range(3)])
+        out[self.ids] = p
+        return out

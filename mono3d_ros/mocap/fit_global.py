@@ -1,0 +1,150 @@
+"""Stage 2 (thesis 5.3.3.2, IMPLEMENTATION_NOTES §3.3): global pose from raycast and unseen contacts.
+
+E_2 = 0.01 E_J + 10 E_obs + 10 E_un + temporal (10 translation, 100 orientation, 10 pose), the released code's
+weights; E_obs and E_un under GMoF_unscaled (rho 5 cm), E_J GMoF (rho 100 px, scores > 0.3).  Shape is kept
+from stage 1.  A translation-only Adam pre-stage runs when there are seen contacts or the translation jumped
+more than 0.35 m from the previous frame (as the code), with the 2-D term added so the body cannot slide off its
+keypoints.  Iterations: the code runs 100 + 100 Adam steps (lr 0.1 and 1e-3); we run fewer steps at a larger
+main learning rate (defaults 30 + 40, lr 0.05 and 0.01, halved every 20 steps), which ``mono3d bench mocap``
+shows converged (it reports the stage-2 energy after the default and after 3x the iterations).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from mono3d_ros.body import BodyModel, BodyParams
+from mono3d_ros.mocap import losses
+from mono3d_ros.mocap.scene import SceneMesh
+
+
+@dataclass
+class Stage2Config:
+    w_2d: float = 0.01
+    w_seen: float = 10.0
+    w_unseen: float = 10.0
+    w_transl: float = 10.0
+    w_orient: float = 100.0
+    w_pose: float = 10.0
+    rho_px: float = 100.0
+    rho_contact: float = 0.05
+    min_score: float = 0.3
+    transl_iters: int = 30
+    transl_lr: float = 0.05
+    transl_temporal: float = 0.1
+    jump_m: float = 0.35
+    iters: int = 40
+    lr: float = 0.01
+    lr_halve_every: int = 20
+
+    def weights(self) -> dict[str, float]:
+        return {"2d": self.w_2d, "seen": self.w_seen, "unseen": self.w_unseen, "transl": self.w_transl,
+                "orient": self.w_orient, "pose": self.w_pose}
+
+
+@dataclass
+class Contacts:
+    """Body contact vertices of one person: those with a kept ray hit, and the others."""
+
+    seen_ids: np.ndarray
+    seen_points: np.ndarray  # (M, 3) ray hits
+    unseen_ids: np.ndarray
+
+    @property
+    def all_ids(self) -> np.ndarray:
+        return np.concatenate([self.seen_ids, self.unseen_ids])
+
+
+class SceneObjective:
+    """E_2 for one person and frame; stage 3 adds its penetration term on top (``extra_ids`` vertices)."""
+
+    def __init__(self, body: BodyModel, config: Stage2Config, keypoints: np.ndarray, layout: str, K: torch.Tensor,
+                 contacts: Contacts, scene: SceneMesh, previous: BodyParams | None) -> None:
+        self.body, self.c, self.layout, self.K = body, config, layout, K
+        self.target = torch.as_tensor(keypoints, dtype=torch.float32)
+        self.contacts = contacts
+        self.ids = torch.as_tensor(contacts.all_ids, dtype=torch.int64)
+        self.n_seen = len(contacts.seen_ids)
+        self.hits = torch.as_tensor(contacts.seen_points, dtype=torch.float32)
+        self.set_scene(scene)
+        self.previous = previous
+
+    def set_scene(self, scene: SceneMesh) -> None:
+        self.scene = scene
+        self.scene_vertices = torch.as_tensor(scene.vertices, dtype=torch.float32)
+
+    def terms(self, params: BodyParams, extra_ids: torch.Tensor | None = None) -> tuple[dict, torch.Tensor]:
+        """Named energy terms (scalars, unweighted) and the ``extra_ids`` vertices (B=1, N, 3)."""
+        c = self.c
+        ids = self.ids if extra_ids is None else torch.cat([self.ids, extra_ids])
+        out = self.body(params, vertex_ids=ids)
+        v = out.vertices[0]
+        contact = v[: len(self.ids)]
+        t = {
+            "2d": losses.reprojection(out.keypoints(self.layout), self.target, self.K, c.rho_px, c.min_score)[0],
+            "seen": losses.seen_contact(contact[: self.n_seen], self.hits, c.rho_contact),
+            "unseen": losses.unseen_contact(contact[self.n_seen:], self.scene.tree, self.scene_vertices, c.rho_contact),
+        }
+        if self.previous is not None:
+            dt, dr, dp = losses.temporal(params, self.previous)
+            t.update(transl=dt[0], orient=dr[0], pose=dp[0])
+        return t, out.vertices[:, len(self.ids):]
+
+    def weighted(self, t: dict) -> torch.Tensor:
+        """The energy: every term of ``t`` times its weight (a term without a weight is an error)."""
+        w = self.c.weights()
+        return sum(w[k] * v for k, v in t.items())
+
+
+@dataclass
+class Stage2Result:
+    params: BodyParams
+    terms: dict[str, float]
+    energy_trace: list[float]
+
+
+def _adam(tensors, lr, steps, halve_every, energy_fn, trace: list[float]) -> None:
+    for x in tensors:
+        x.requires_grad_(True)
+    opt = torch.optim.Adam(tensors, lr=lr)
+    sched = torch.optim.lr_scheduler.StepLR(opt, step_size=max(halve_every, 1), gamma=0.5)
+    for _ in range(steps):
+        opt.zero_grad()
+        e = energy_fn()
+        e.backward()
+        opt.step()
+        sched.step()
+        trace.append(float(e))
+    for x in tensors:
+        x.requires_grad_(False)
+
+
+class GlobalFitter:
+    def __init__(self, body: BodyModel, config: Stage2Config | None = None) -> None:
+        self.body = body
+        self.config = config or Stage2Config()
+
+    def fit(self, init: BodyParams, keypoints: np.ndarray, layout: str, K: torch.Tensor, contacts: Contacts,
+            scene: SceneMesh, previous: BodyParams | None = None) -> Stage2Result:
+        c = self.config
+        params = init.detach()
+        objective = SceneObjective(self.body, c, keypoints, layout, K, contacts, scene, previous)
+        trace: list[float] = []
+        jumped = previous is not None and float((params.transl - previous.transl).norm()) > c.jump_m
+        if len(contacts.seen_ids) or jumped:
+            def pre_energy() -> torch.Tensor:
+                t, _ = objective.terms(params)
+                e = c.w_seen * t["seen"] + c.w_unseen * t["unseen"] + c.w_2d * t["2d"]
+                return e + c.transl_temporal * c.w_transl * t["transl"] if "transl" in t else e
+
+            _adam([params.transl], c.transl_lr, c.transl_iters, c.transl_iters, pre_energy, trace)
+
+        def energy() -> torch.Tensor:
+            return objective.weighted(objective.terms(params)[0])
+
+        _adam([params.transl, params.global_orient, params.body_pose], c.lr, c.iters, c.lr_halve_every, energy, trace)
+        with torch.no_grad():
+            terms = {k: float(v) for k, v in objective.terms(params)[0].items()}
+        return Stage2Result(params.detach(), terms, trace)

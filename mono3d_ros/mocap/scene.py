@@ -1,0 +1,83 @@
+"""The pre-scanned scene mesh in the camera frame, with per-vertex labels and the queries the stages need."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import scipy.sparse as sp
+import trimesh
+from scipy.spatial import cKDTree
+
+from mono3d_ros.labels import INDOOR_CLASSES, INDOOR_DEFORMABLE, INDOOR_ID
+
+
+@dataclass
+class SceneMesh:
+    """vertices (N, 3) camera frame, faces (F, 3), labels (N,) ids of ``INDOOR_CLASSES``; ``deformable`` names."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    labels: np.ndarray
+    deformable: tuple[str, ...] = INDOOR_DEFORMABLE
+
+    def __post_init__(self) -> None:
+        self.vertices = np.asarray(self.vertices, dtype=np.float64)
+        self.faces = np.asarray(self.faces, dtype=np.int64)
+        self.labels = np.asarray(self.labels, dtype=np.int64)
+        if len(self.labels) != len(self.vertices):
+            raise ValueError(f"{len(self.labels)} labels for {len(self.vertices)} scene vertices")
+        unknown = set(self.deformable) - set(INDOOR_CLASSES)
+        if unknown:
+            raise ValueError(f"unknown deformable classes {sorted(unknown)}; known: {INDOOR_CLASSES}")
+
+    @cached_property
+    def mesh(self) -> trimesh.Trimesh:
+        """trimesh view (embree ray queries when embreex is installed)."""
+        return trimesh.Trimesh(self.vertices, self.faces, process=False)
+
+    @cached_property
+    def tree(self) -> cKDTree:
+        return cKDTree(self.vertices)
+
+    @cached_property
+    def normals(self) -> np.ndarray:
+        return np.asarray(self.mesh.vertex_normals, dtype=np.float64)
+
+    @cached_property
+    def is_deformable(self) -> np.ndarray:
+        return np.isin(self.labels, [INDOOR_ID[c] for c in self.deformable])
+
+    @cached_property
+    def adjacency(self) -> sp.csr_matrix:
+        """Symmetric vertex adjacency (N, N) of the mesh edges."""
+        e = self.mesh.edges_unique
+        n = len(self.vertices)
+        a = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+        return (a + a.T).tocsr()
+
+    def rings(self, seeds: np.ndarray, k: int) -> np.ndarray:
+        """Boolean (N,) mask of the vertices within ``k`` edge rings of the seed vertices."""
+        mask = np.zeros(len(self.vertices), dtype=bool)
+        mask[seeds] = True
+        for _ in range(k):
+            mask = mask | (self.adjacency @ mask.astype(np.float64) > 0)
+        return mask
+
+    def up(self) -> np.ndarray:
+        """Unit 'up' direction: mean normal of the floor vertices; camera -y when the scene has no floor label."""
+        floor = self.labels == INDOOR_ID["floor"]
+        if floor.any():
+            n = self.normals[floor].mean(0)
+            if np.linalg.norm(n) > 1e-6:
+                return n / np.linalg.norm(n)
+        return np.array([0.0, -1.0, 0.0])
+
+    def deformed(self, vertices: np.ndarray) -> "SceneMesh":
+        """The same scene with new vertex positions (topology and labels kept)."""
+        return SceneMesh(vertices, self.faces, self.labels, self.deformable)
+
+
+def behind_surface(points: np.ndarray, surface_points: np.ndarray, surface_normals: np.ndarray) -> np.ndarray:
+    """Normal test of MoCapDeform: a point is behind (inside) the surface when (s - p) . n_s > 0."""
+    return np.einsum("ij,ij->i", surface_points - points, surface_normals) > 0
