@@ -13,75 +13,29 @@ SSCBench voxel IoU / mIoU on held-out drives and the rendered front-view 2-D mIo
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
-from mono3d_ros.camera import PinholeCamera
 from mono3d_ros.errors import UserError
 from mono3d_ros.labels import SSC_INVALID
 from mono3d_ros.occupancy.checkpoint import read_checkpoint, save_checkpoint
 from mono3d_ros.occupancy.config import PRESETS, OccupancyConfig
 from mono3d_ros.occupancy.data import MultiViewSample, cached_samples, command_line
 from mono3d_ros.occupancy.encoder import load_depth_weights
-from mono3d_ros.occupancy.evaluate import SemanticMetrics2D, VoxelMetrics
-from mono3d_ros.occupancy.grid import GridQuery, GridSpec
+from mono3d_ros.occupancy.grid import GridSpec
 from mono3d_ros.occupancy.losses import (S4C_CLASS_WEIGHTS, depth_guidance, edge_aware_smoothness,
                                          photometric_loss, semantic_nll)
-from mono3d_ros.occupancy.model import FieldState, OccupancyNet
-from mono3d_ros.occupancy.rays import (balanced_patch_corners, gather_patches, patch_pixels, pixel_rays,
-                                       uniform_patch_corners)
-from mono3d_ros.occupancy.refine import refine_labels, warp_labels
+from mono3d_ros.occupancy.model import OccupancyNet
+from mono3d_ros.occupancy.pseudo import DepthTeacher, Prepared, prepare
+from mono3d_ros.occupancy.rays import balanced_patch_corners, gather_patches, patch_pixels, pixel_rays, uniform_patch_corners
 from mono3d_ros.occupancy.render import render_colour, render_field, sample_view_colours
-from mono3d_ros.occupancy.sampling import normalise_intrinsics
-from mono3d_ros.occupancy.segmenter import Segmenter, load_segmenter, one_hot
+from mono3d_ros.occupancy.segmenter import load_segmenter
+from mono3d_ros.occupancy.validation import format_metrics, validate
 
 PATCH = 8
-THRESHOLDS = (0.1, 0.25, 0.5, 1.0, 2.0)  # density cut-offs tried on validation; the best IoU is kept
-
-
-@dataclass
-class Prepared:
-    """A sample with its pseudo labels (refined or not), fused one-hot and teacher depth, as tensors."""
-
-    images: torch.Tensor          # (V, 3, H, W)
-    K: torch.Tensor               # (V, 3, 3)
-    cam_to_ref: torch.Tensor      # (V, 4, 4)
-    labels: torch.Tensor          # (V, H, W) long, loss targets (255 = ignored)
-    pseudo: torch.Tensor          # (V, H, W) long, raw segmenter output
-    onehot: torch.Tensor | None   # (1, C, H, W) of view 0, when fused
-    teacher: torch.Tensor | None  # (V, H, W) z-depth, NaN = none
-    sample: MultiViewSample
-
-    @property
-    def K_norm0(self) -> torch.Tensor:
-        H, W = self.images.shape[-2:]
-        return normalise_intrinsics(self.K[:1], W, H)
-
-
-def prepare(sample: MultiViewSample, cfg: OccupancyConfig, segmenter: Segmenter,
-            teacher: Callable[[torch.Tensor, MultiViewSample], torch.Tensor] | None) -> Prepared:
-    """Pseudo labels from the frozen segmenter, refined against the same camera's other frame if enabled."""
-    images = sample.images()
-    K = torch.from_numpy(sample.K).float()
-    poses = torch.from_numpy(sample.cam_to_ref).float()
-    pseudo = torch.cat([segmenter.predict(images[i:i + 8]) for i in range(0, len(images), 8)])
-    depth = teacher(images, sample) if teacher is not None else None
-    labels = pseudo
-    if cfg.label_refinement:
-        V, half = len(images), len(images) // 2
-        refined = []
-        for v in range(V):
-            src = (v + half) % V  # same camera, other frame
-            warped = warp_labels(pseudo[src], depth[v], K[v], K[src], torch.linalg.inv(poses[src]) @ poses[v])
-            refined.append(refine_labels(pseudo[v], warped))
-        labels = torch.stack(refined)
-    onehot = one_hot(pseudo[:1], cfg.num_classes) if cfg.semantic_fusion else None
-    return Prepared(images, K, poses, labels, pseudo, onehot, depth, sample)
 
 
 def training_step(model: OccupancyNet, p: Prepared, num_patches: int, num_samples: int,
@@ -125,49 +79,6 @@ def training_step(model: OccupancyNet, p: Prepared, num_patches: int, num_sample
     return losses
 
 
-@torch.no_grad()
-def render_view_semantics(model: OccupancyNet, state: FieldState, K: torch.Tensor, cam_to_ref: torch.Tensor,
-                          height: int, width: int, num_samples: int = 64, rows: int = 8) -> torch.Tensor:
-    """Argmax of the rendered class distribution for every pixel of a view (H, W)."""
-    out = []
-    for y0 in range(0, height, rows):
-        ys, xs = torch.meshgrid(torch.arange(y0, min(y0 + rows, height)), torch.arange(width), indexing="ij")
-        o, d, _ = pixel_rays(torch.stack([xs, ys], -1).reshape(-1, 2), K, cam_to_ref)
-        out.append(render_field(model, state, o, d, num_samples).semantics.argmax(-1).reshape(ys.shape))
-    return torch.cat(out)
-
-
-@torch.no_grad()
-def validate(model: OccupancyNet, val: list[Prepared], spec: GridSpec) -> dict:
-    """Voxel metrics (per range, best threshold of :data:`THRESHOLDS`) and 2-D rendered / pseudo-label mIoU."""
-    model.eval()
-    H, W = val[0].images.shape[-2:]
-    camera = PinholeCamera(val[0].K[0].double().numpy(), W, H)
-    query = GridQuery(spec, camera, model.cfg.attention_window)
-    voxel = {t: VoxelMetrics(spec.voxel_size) for t in THRESHOLDS}
-    rendered, pseudo = SemanticMetrics2D(), SemanticMetrics2D()
-    for p in val:
-        state = model.encode(p.images[:1], p.K_norm0, p.onehot)
-        if p.sample.voxels is not None:
-            result = query(model, state, THRESHOLDS[0])
-            for t, m in voxel.items():
-                m.update(result.labels_at(t), p.sample.voxels, p.sample.fov)
-        sem = render_view_semantics(model, state, p.K[0], p.cam_to_ref[0], H, W)
-        rendered.update(sem.numpy(), p.sample.semantic[0])
-        pseudo.update(p.pseudo[0].numpy(), p.sample.semantic[0])
-    per_t = {t: m.compute() for t, m in voxel.items()}
-    best = max(THRESHOLDS, key=lambda t: np.nan_to_num(per_t[t][51.2]["iou"], nan=-1.0))
-    model.train()
-    return {"threshold": best, "voxel": per_t[best], "rendered_2d_miou": rendered.compute()["miou"],
-            "pseudo_2d_miou": pseudo.compute()["miou"]}
-
-
-def format_metrics(metrics: dict) -> str:
-    vox = "  ".join(f"{r:g} m: IoU {v['iou']:.4f} mIoU {v['miou']:.4f}" for r, v in metrics["voxel"].items())
-    return (f"{vox}  (density >= {metrics['threshold']:g}); rendered 2-D mIoU {metrics['rendered_2d_miou']:.4f}, "
-            f"pseudo labels {metrics['pseudo_2d_miou']:.4f}")
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="checkpoint to write (after every epoch)")
     parser.add_argument("--method", choices=sorted(PRESETS), default="mtocc", help="baseline or MT-Occ variant")
@@ -197,7 +108,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1: shared machine)")
 
 
-def _teacher(args: argparse.Namespace, cfg: OccupancyConfig):
+def _teacher(args: argparse.Namespace, cfg: OccupancyConfig) -> DepthTeacher | None:
     if not (cfg.label_refinement or cfg.depth_guidance):
         return None
     if args.oracle_depth:
