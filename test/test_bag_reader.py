@@ -121,20 +121,27 @@ def test_bad_inputs_are_one_line_user_errors(bag_factory, sample_messages, tmp_p
 
 @pytest.fixture(scope="module")
 def pristine(tmp_path_factory) -> dict[str, bytes]:
-    """Bytes of a small MCAP file and a small sqlite3 file."""
-    from conftest import make_sample_messages, write_bag
+    """Bytes of small plain MCAP, zstd-chunked MCAP and sqlite3 files."""
+    from conftest import make_sample_messages
 
     root = tmp_path_factory.mktemp("pristine")
-    messages = make_sample_messages(frames=4)
-    return {suffix: next(write_bag(root / storage, messages, storage).glob(f"*{suffix}")).read_bytes()
-            for storage, suffix in [("mcap", ".mcap"), ("sqlite3", ".db3")]}
+    files = {}
+    for kind, storage, compress in [("mcap", "mcap", False), ("mcap+zstd", "mcap", True), ("db3", "sqlite3", False)]:
+        with BagWriter(root / kind, storage=storage, compress=compress) as writer:
+            for topic, stamp, msg in make_sample_messages(frames=4):
+                writer.write(topic, stamp, msg)
+        files[kind] = next(p for p in (root / kind).iterdir() if p.suffix in (".mcap", ".db3"))
+    with BagReader(files["mcap+zstd"]) as reader:  # the compressed one really reads
+        assert reader.message_count == 10
+    return {kind: path.read_bytes() for kind, path in files.items()}
 
 
 @settings(max_examples=150, deadline=None)
-@given(suffix=st.sampled_from([".mcap", ".db3"]), where=st.floats(0, 1), flip=st.booleans(),
+@given(kind=st.sampled_from(["mcap", "mcap+zstd", "db3"]), where=st.floats(0, 1), flip=st.booleans(),
        width=st.integers(1, 16))
-def test_damaged_files_read_or_raise_one_user_error(pristine, suffix, where, flip, width):
-    data = bytearray(pristine[suffix])
+def test_damaged_files_read_or_raise_one_user_error(pristine, kind, where, flip, width):
+    data = bytearray(pristine[kind])
+    suffix = ".db3" if kind == "db3" else ".mcap"
     pos = int(where * (len(data) - 1))
     if flip:
         data[pos:pos + width] = bytes(b ^ 0xA5 for b in data[pos:pos + width])

@@ -33,9 +33,10 @@ except ImportError:  # pragma: no cover - Python >= 3.14
 
 _STORAGE_SUFFIXES = (".mcap", ".db3")
 # What rosbags (and the apsw/sqlite3, lz4, zstd code under it) raises on damaged files, found by fuzzing
-# test bags with cut and flipped bytes: its own ReaderError, but also bare asserts and size overflows.
+# test bags with cut and flipped bytes: its own ReaderError, but also bare asserts, size overflows and
+# MemoryError (a damaged record length asks for an impossible buffer).
 _CORRUPT_FILE_ERRORS = (ReaderError, apsw.Error, sqlite3.Error, struct.error, ZstdError, LookupError, TypeError,
-                        ValueError, ArithmeticError, AssertionError, EOFError, RuntimeError)
+                        ValueError, ArithmeticError, AssertionError, EOFError, RuntimeError, MemoryError)
 
 
 @dataclass(frozen=True)
@@ -64,7 +65,7 @@ def _as_user_error(path: Path) -> Iterator[None]:
     try:
         yield
     except _CORRUPT_FILE_ERRORS as exc:
-        detail = (str(exc).strip().splitlines() or [type(exc).__name__])[0].rstrip(".")
+        detail = (str(exc).strip().splitlines() or [f"damaged file ({type(exc).__name__})"])[0].rstrip(".")
         if "end magic" in detail:  # rosbags' message when the footer is missing
             detail = "truncated MCAP file, no footer (was the recorder killed before closing it?)"
         raise UserError(f"cannot read bag {path}: {detail}") from None
