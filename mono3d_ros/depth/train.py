@@ -48,7 +48,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--batch-size", type=int, default=8)
     parser.add_argument("--lr", type=float, default=1e-4)
     parser.add_argument("--lr-step", type=float, default=0.75, help="fraction of epochs after which lr x0.1")
-    parser.add_argument("--max-frames", type=int, default=0, help="use at most this many training frames (0: all)")
+    parser.add_argument("--max-frames", type=int, default=0,
+                        help="use at most this many training frames (0: all; evenly spaced for supervised, "
+                             "the first ones for self-supervised so that neighbours stay)")
     parser.add_argument("--val-frames", type=int, default=200, help="validation frames per epoch (0: all)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
@@ -69,14 +71,17 @@ class Frames:
     next: np.ndarray
 
 
-def _subsample(n: int, limit: int) -> np.ndarray:
-    return np.arange(n) if not limit or limit >= n else np.linspace(0, n - 1, limit).round().astype(int)
+def _subsample(n: int, limit: int, contiguous: bool) -> np.ndarray:
+    """``limit`` of ``n`` frames: evenly spaced, or the first ones (keeps frame neighbours for self-supervision)."""
+    if not limit or limit >= n:
+        return np.arange(n)
+    return np.arange(limit) if contiguous else np.linspace(0, n - 1, limit).round().astype(int)
 
 
 def load_frames(root: Path, size: tuple[int, int], need_depth: bool, limit: int = 0,
-                depth_root: Path | None = None, progress: bool = True) -> Frames:
+                depth_root: Path | None = None, progress: bool = True, contiguous: bool = False) -> Frames:
     ds = KittiDataset(root, depth_root=depth_root, require_depth=need_depth)
-    keep = _subsample(len(ds), limit)
+    keep = _subsample(len(ds), limit, contiguous)
     W, H = size
     images, depths, Ks, prev, nxt = [], [], [], [], []
     position = {int(i): n for n, i in enumerate(keep)}
@@ -150,7 +155,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--width/--height must be multiples of 32 and at least 64, got {W}x{H}")
     supervised = args.mode == "supervised"
     progress = not args.no_progress
-    train = load_frames(args.data, (W, H), supervised, args.max_frames, args.depth_root, progress)
+    train = load_frames(args.data, (W, H), supervised, args.max_frames, args.depth_root, progress,
+                        contiguous=not supervised)
     if supervised:
         items = np.arange(len(train.images))
     else:
