@@ -7,6 +7,7 @@ from mono3d_ros.cli import command_group
 
 BENCHES: dict[str, tuple[str, str]] = {
     "replay": ("mono3d_ros.bench.replay", "replay throughput and recorder completeness"),
+    "adapters": ("mono3d_ros.bench.adapters", "message adapter latency at camera resolution"),
     "sim": ("mono3d_ros.bench.sim", "simulator frames/s and seconds per voxel grid"),
     "depth": ("mono3d_ros.bench.depth", "depth TTA ablation on shifted simulated domains"),
     "occupancy": ("mono3d_ros.bench.occupancy", "semantic occupancy IoU/mIoU ablation"),
