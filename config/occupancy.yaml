@@ -13,6 +13,7 @@ occupancy_node:
     qos_depth: 5
     diagnostics_period_s: 1.0
     log_throttle_s: 10.0
+    max_image_pixels: 16777216
     # --- occupancy_node ---
     checkpoint: ""                      # occupancy checkpoint ("" = the shipped model)
     device: cpu

@@ -48,10 +48,10 @@ def _frame(i: int, image: Any = None, info: Any = "good") -> list[tuple[str, int
 
 
 def bad_input_messages() -> tuple[list, list[int]]:
-    """Frames 0-1 without CameraInfo, 2-5 good, 6-10 each bad in its own way, 11-15 good again."""
+    """Frames 0-1 without CameraInfo, 2-5 good, 6-11 each bad in its own way, 12-16 good again."""
     msgs: list = []
     hdr = lambda i: make_header(START + i * PERIOD, "camera_optical_frame", "rosbags")  # noqa: E731
-    for i in range(16):
+    for i in range(17):
         if i < 2:
             msgs += _frame(i, info=None)
         elif i == 6:
@@ -67,9 +67,11 @@ def bad_input_messages() -> tuple[list, list[int]]:
             msgs += _frame(i, numpy_to_image(nan, "32FC1", hdr(i), "rosbags"))
         elif i == 10:
             msgs += _frame(i, make("sensor_msgs/msg/Image", "rosbags", header=hdr(i), encoding="rgb8"))
+        elif i == 11:  # above the test's max_image_pixels of 2000
+            msgs += _frame(i, numpy_to_image(np.zeros((H * 2, W * 2, 3), np.uint8), "rgb8", hdr(i), "rosbags"))
         else:
             msgs += _frame(i)
-    good = [START + i * PERIOD for i in list(range(2, 6)) + list(range(11, 16))]
+    good = [START + i * PERIOD for i in list(range(2, 6)) + list(range(12, 17))]
     return msgs, good
 
 
@@ -188,17 +190,18 @@ def test_bad_input_is_skipped_counted_and_the_node_recovers(bag_factory, run_mon
     listener.subscribe(Image, "/depth_tta_node/depth")
     listener.subscribe(CameraInfo, "/depth_tta_node/camera_info")
     listener.subscribe(DiagnosticArray, "/diagnostics")
-    node = start_node("depth_tta_node", *REMAP, "-p", "algorithm:=test_nodes_plugins:constant_depth")
+    node = start_node("depth_tta_node", *REMAP, "-p", "algorithm:=test_nodes_plugins:constant_depth",
+                      "-p", "max_image_pixels:=2000")
     listener.wait_for_publisher("/depth_tta_node/depth")
     replay(run_mono3d, bag)
     depth = listener.messages["/depth_tta_node/depth"]
     assert listener.wait_for(lambda: len(depth) >= len(good) - 1 and
-                             int(listener.diagnostics("depth_tta_node").get("frames_skipped", 0)) >= 7), \
+                             int(listener.diagnostics("depth_tta_node").get("frames_skipped", 0)) >= 8), \
         (listener.diagnostics("depth_tta_node"), node.stop(), node.output)
     time.sleep(0.4)
     stamps = [stamp_to_ns(m.header.stamp) for m in depth]
     assert set(stamps) <= set(good) and stamps == sorted(stamps)
-    assert START + 15 * PERIOD in stamps  # publishes again after the bad frames
+    assert START + 16 * PERIOD in stamps  # publishes again after the bad frames
     for m in depth:
         assert (m.header.frame_id, m.encoding, m.width, m.height) == ("camera_optical_frame", "32FC1", W, H)
         i = (stamp_to_ns(m.header.stamp) - START) // PERIOD
@@ -207,7 +210,7 @@ def test_bad_input_is_skipped_counted_and_the_node_recovers(bag_factory, run_mon
     assert [stamp_to_ns(m.header.stamp) for m in infos] == stamps
     diag = listener.diagnostics("depth_tta_node")
     for cause in ("no_camera_info_yet", "encoding", "size_mismatch", "invalid_camera_info",
-                  "non_finite_pixels", "empty_image"):
+                  "non_finite_pixels", "empty_image", "image_too_large"):
         assert int(diag.get(f"skipped_{cause}", 0)) == (2 if cause == "no_camera_info_yet" else 1), (cause, diag)
     assert int(diag["plugin_frames"]) == len(stamps)
     assert float(diag["latency_ms_mean"]) > 0
@@ -227,9 +230,10 @@ def test_slow_algorithm_drops_stale_frames_and_counts_them(bag_factory, run_mono
     bag = bag_factory(messages)
     listener.subscribe(Image, "/depth_tta_node/depth")
     listener.subscribe(DiagnosticArray, "/diagnostics")
-    node = start_node("depth_tta_node", *REMAP, "-p", "algorithm:=test_nodes_plugins:slow_constant_depth")
+    node = start_node("depth_tta_node", *REMAP, "-p", "algorithm:=test_nodes_plugins:slow_constant_depth",
+                      "-p", "use_sim_time:=true")
     listener.wait_for_publisher("/depth_tta_node/depth")
-    replay(run_mono3d, bag)  # 30 frames at 20 Hz into a 4 Hz algorithm
+    replay(run_mono3d, bag, "--clock")  # 30 frames at 20 Hz into a 4 Hz algorithm
     depth = listener.messages["/depth_tta_node/depth"]
 
     def settled() -> bool:  # every received frame accounted for, and the newest one published
@@ -244,6 +248,9 @@ def test_slow_algorithm_drops_stale_frames_and_counts_them(bag_factory, run_mono
     assert float(diag["latency_ms_max"]) < 900  # never more than ~one frame of waiting plus work
     stamps = [stamp_to_ns(m.header.stamp) for m in depth]
     assert len(stamps) == processed and stamps == sorted(stamps)
+    # use_sim_time: the diagnostics are stamped with the bag's /clock, not the wall clock
+    diag_stamp = stamp_to_ns(listener.messages["/diagnostics"][-1].header.stamp)
+    assert START <= diag_stamp <= START + 30 * PERIOD
     assert node.stop(signal.SIGINT) == 0 and "Traceback" not in node.output
 
 

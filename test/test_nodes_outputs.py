@@ -110,7 +110,7 @@ def _paired(**extras) -> Paired:
 
 def test_extra_inputs_decode_or_are_bad_input():
     kinds = {"keypoints": "keypoints", "person_mask": "mono8"}
-    params = {"keypoint_layout": "coco17"}
+    params = {"keypoint_layout": "coco17", "max_image_pixels": 1000}
     kp = np.zeros((1, 17, 3), np.float32)
     kp[0, :, 2] = 1.0
     mask = numpy_to_image(np.ones((6, 8), np.uint8), "mono8", HEADER)
@@ -135,9 +135,11 @@ def test_compressed_image_input():
 
     rgb = np.zeros((6, 8, 3), np.uint8)
     rgb[..., 0] = 200
-    decoded = inputs.decode_image(numpy_to_compressed(rgb, "rgb8", HEADER, codec="png"))
+    decoded = inputs.decode_image(numpy_to_compressed(rgb, "rgb8", HEADER, codec="png"), 1000)
     assert np.array_equal(decoded, rgb)
+    with pytest.raises(BadInput, match="exceeds max_image_pixels=47"):
+        inputs.decode_image(numpy_to_compressed(rgb, "rgb8", HEADER, codec="png"), 47)
     empty = numpy_to_compressed(rgb, "rgb8", HEADER, codec="png")
     empty.data = b""
     with pytest.raises(BadInput, match="no data"):
-        inputs.decode_image(empty)
+        inputs.decode_image(empty, 1000)

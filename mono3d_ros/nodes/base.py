@@ -80,13 +80,15 @@ class Param:
 
 @dataclass(frozen=True)
 class Input:
-    """An input besides image and camera_info: relative topic ``name``, decoded by ``kind`` (see inputs)."""
+    """An input besides image and camera_info: relative topic ``name``, decoded by ``kind`` (see inputs);
+    ``enabled_by`` names a bool parameter that switches the subscription on."""
 
     name: str
     kind: str
     required: bool
     description: str
     msg_type: type = Image
+    enabled_by: str | None = None
 
 
 @dataclass(frozen=True)
@@ -111,6 +113,7 @@ COMMON_PARAMETERS: tuple[Param, ...] = (
     Param("qos_depth", 5, "history depth of the reliable output topics"),
     Param("diagnostics_period_s", 1.0, "period of the /diagnostics status"),
     Param("log_throttle_s", 10.0, "a bad-input cause is logged at most once per this many seconds"),
+    Param("max_image_pixels", 16_777_216, "larger images are skipped (image_too_large): bounded memory, latency"),
 )
 
 
@@ -144,9 +147,10 @@ class PerceptionNode(Node):
         common = {p.name for p in COMMON_PARAMETERS}
         self.algorithm, self._algorithm_status = self._load_algorithm(
             {k: v for k, v in self.params.items() if k not in common})
+        self._extras = [i for i in self.INPUTS if i.enabled_by is None or self.params[i.enabled_by]]
         self._sync = StampSync(
-            required=[CAMERA_INFO] + [i.name for i in self.INPUTS if i.required],
-            optional=[i.name for i in self.INPUTS if not i.required],
+            required=[CAMERA_INFO] + [i.name for i in self._extras if i.required],
+            optional=[i.name for i in self._extras if not i.required],
             tolerance_ns=int(self.params["sync_tolerance_ms"] * 1e6),
             max_pending=self.params["sync_queue_size"],
             optional_wait_s=self.params["optional_wait_ms"] / 1000.0)
@@ -271,7 +275,7 @@ class PerceptionNode(Node):
             self._image_topic = self.resolve_topic_name(IMAGE)
             subscribe(Image, IMAGE, IMAGE)
         subscribe(CameraInfo, CAMERA_INFO, CAMERA_INFO)
-        for extra in self.INPUTS:
+        for extra in self._extras:
             subscribe(extra.msg_type, extra.name, extra.name)
 
     # ---- callbacks (executor thread): pair and stash, nothing else -----------------------------------
@@ -311,7 +315,7 @@ class PerceptionNode(Node):
             self._stats.frame_skipped("no_subscribers")
             return
         try:
-            frame = inputs.decode(paired, {i.name: i.kind for i in self.INPUTS}, self.params)
+            frame = inputs.decode(paired, {i.name: i.kind for i in self._extras}, self.params)
         except BadInput as bad:
             self._skip(bad.cause, str(bad))
             return

@@ -25,7 +25,7 @@ def decode(paired: Paired, extra_kinds: Mapping[str, str], params: Mapping[str, 
     """The checked frame of ``paired``; ``extra_kinds`` maps each extra input name to its kind,
     ``params`` are the node's parameters (some decoders need one, e.g. ``keypoint_layout``)."""
     msg = paired.parts[IMAGE]
-    image = decode_image(msg)
+    image = decode_image(msg, params["max_image_pixels"])
     camera = decode_camera(paired.parts[CAMERA_INFO], image.shape[1], image.shape[0])
     extras = {}
     for name, kind in extra_kinds.items():
@@ -35,16 +35,20 @@ def decode(paired: Paired, extra_kinds: Mapping[str, str], params: Mapping[str, 
                  frame_id=str(msg.header.frame_id), extras=extras)
 
 
-def decode_image(msg: Any) -> np.ndarray:
-    """H x W x 3 uint8 RGB of a sensor_msgs/Image or CompressedImage."""
-    if hasattr(msg, "encoding"):
-        return _raw_rgb(msg)
-    return _compressed_rgb(msg)
+def decode_image(msg: Any, max_pixels: int) -> np.ndarray:
+    """H x W x 3 uint8 RGB of a sensor_msgs/Image or CompressedImage of at most ``max_pixels`` pixels."""
+    rgb = _raw_rgb(msg, max_pixels) if hasattr(msg, "encoding") else _compressed_rgb(msg)
+    if rgb.shape[0] * rgb.shape[1] > max_pixels:  # a compressed image's size is known only now
+        raise BadInput("image_too_large",
+                       f"image {rgb.shape[1]}x{rgb.shape[0]} exceeds max_image_pixels={max_pixels}")
+    return rgb
 
 
-def _raw_rgb(msg: Any) -> np.ndarray:
+def _raw_rgb(msg: Any, max_pixels: int) -> np.ndarray:
     if int(msg.width) == 0 or int(msg.height) == 0:
         raise BadInput("empty_image", f"image is empty ({msg.width}x{msg.height})")
+    if int(msg.width) * int(msg.height) > max_pixels:
+        raise BadInput("image_too_large", f"image {msg.width}x{msg.height} exceeds max_image_pixels={max_pixels}")
     try:
         dtype, _ = pixel_format(msg.encoding)
     except ValueError:

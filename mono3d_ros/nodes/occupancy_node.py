@@ -33,7 +33,8 @@ class OccupancyNode(PerceptionNode):
         Param("density_threshold", 0.5, "density above which a voxel is occupied"),
         Param("use_semantic_input", True, "fuse the optional 'semantic' topic when it is published"),
     )
-    INPUTS = (Input("semantic", "mono8", False, "per-pixel class ids from an external segmenter"),)
+    INPUTS = (Input("semantic", "mono8", False, "per-pixel class ids from an external segmenter",
+                    enabled_by="use_semantic_input"),)
     OUTPUTS = (
         Output("voxels", PointCloud2, "occupied voxel centres: x y z label density"),
         Output("grid", UInt8MultiArray, "dense class ids, layout dims x, y, z"),
