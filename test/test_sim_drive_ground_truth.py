@@ -81,7 +81,7 @@ def test_voxel_labels_agree_with_the_semantic_image(drive):
     cf, grid = frame.cameras["camera"], frame.voxels
     # surface points of the image fall into voxels of the pixel's class
     points = cf.camera.backproject(cf.depth).reshape(-1, 3)
-    ijk, inside = grid_index(cam_to_grid(points))
+    ijk, inside = grid_index(cam_to_grid(points), grid.origin)
     inside &= np.isfinite(points).all(axis=1)
     labels = grid.labels[tuple(ijk[inside].T)]
     pixel_labels = cf.semantic.reshape(-1)[inside]
@@ -91,7 +91,7 @@ def test_voxel_labels_agree_with_the_semantic_image(drive):
     centres_idx = np.argwhere((grid.labels > 0) & grid.visible)
     from mono3d_ros.sim.voxels import grid_to_cam, voxel_centres_grid
 
-    centres = grid_to_cam(voxel_centres_grid()[tuple(centres_idx.T)])
+    centres = grid_to_cam(voxel_centres_grid(grid.origin)[tuple(centres_idx.T)])
     uv, z = cf.camera.project(centres)
     u, v = np.rint(uv[:, 0]).astype(int), np.rint(uv[:, 1]).astype(int)
     near_surface = np.abs(cf.depth[v, u] - z) < 0.2
@@ -100,7 +100,8 @@ def test_voxel_labels_agree_with_the_semantic_image(drive):
     assert grid.labels.shape == GRID_SHAPE
     assert grid.fov.sum() > grid.visible.sum() > 0
     road_k = np.argwhere(grid.labels == SSC_ID["road"])[:, 2]
-    assert abs(np.median(road_k) * 0.2 - 2.0 - (-1.65)) < 0.25, "road lies 1.65 m below the camera"
+    assert grid.origin[2] == pytest.approx(-2.0), "SSCBench origin for the 1.65 m camera"
+    assert abs((np.median(road_k) + 0.5) * 0.2 + grid.origin[2] - (-1.65)) < 0.15, "road 1.65 m below the camera"
 
 
 def test_lidar_depth_is_sparse_and_consistent(drive):

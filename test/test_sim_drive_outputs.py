@@ -10,6 +10,7 @@ from rosbags.rosbag2 import Reader
 from mono3d_ros.bag.writer import typestore
 from mono3d_ros.cli import main as mono3d
 from mono3d_ros.datasets.sscbench import SscbenchDataset
+from mono3d_ros.labels import SSC_ID
 from mono3d_ros.sim.presets import PRESETS, make_preset
 from msg_adapters.image import image_to_depth, image_to_numpy
 from msg_adapters.pointcloud2 import pointcloud2_to_numpy
@@ -83,6 +84,8 @@ def test_sscbench_export_round_trip(cli_export):
     sample = ds[1]
     assert sample.frame == 2 and sample.labels.shape == (256, 256, 32) and sample.labels.dtype == np.uint8
     assert sample.fov.dtype == bool and sample.fov.sum() > sample.visible.sum() > 0
+    assert sample.origin[2] == pytest.approx(-2.0 - (2.12 - 1.65)), "grid follows the 2.12 m camera height"
+    assert (sample.labels[:, :, 1] == SSC_ID["road"]).sum() > 100, "the road lies in the grid's second layer"
     assert sample.image.shape == (64, 96, 3) and sample.semantic.shape == (64, 96)
     right = ds.frame(sample.sequence, 2, "image_01")
     offset = np.linalg.inv(sample.T_world_cam) @ right.T_world_cam

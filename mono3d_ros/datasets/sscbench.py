@@ -4,9 +4,9 @@ real SSCBench-KITTI-360 layout (labels ``preprocess/labels/<seq>/<id:06d>_1_1.np
 ``data_poses/<seq>/cam0_to_world.txt``).
 
 Voxel labels: uint8 (256, 256, 32), SSCBench unified ids (:mod:`mono3d_ros.labels`), 255 = unknown,
-index order [x, y, z] with x forward, y left, z up, origin (0, -25.6, -2) m, 0.2 m voxels.  For the
-simulator's exports the grid frame is the front camera's (:mod:`mono3d_ros.sim.voxels`); real SSCBench grids
-are in the Velodyne frame.  ``fov`` / ``visible`` masks exist for simulated data only (None otherwise).
+index order [x, y, z] with x forward, y left, z up, 0.2 m voxels, ``origin`` (0, -25.6, -2) m for real
+SSCBench (Velodyne frame).  For the simulator's exports the grid frame is the front camera's and the origin
+is stored per frame (:mod:`mono3d_ros.sim.voxels`: z shifts with the camera height).  ``fov`` / ``visible`` masks exist for simulated data only (None otherwise).
 
 Views (``image_00`` front, ``image_01`` stereo right; simulated ``image_02``/``image_03`` = side
 left/right pinhole cameras).  ``T_world_cam`` of a view = ``T_world_vehicle @ T_vehicle_cam`` when
@@ -27,6 +27,7 @@ import numpy as np
 from mono3d_ros.camera import PinholeCamera
 from mono3d_ros.errors import UserError
 from mono3d_ros.sim.kitti_format import read_calib, read_rgb_png
+from mono3d_ros.sim.voxels import SSCBENCH_ORIGIN
 
 
 @dataclass
@@ -45,6 +46,7 @@ class SscSample(SscFrame):
     labels: np.ndarray | None = None  # (256, 256, 32) uint8
     fov: np.ndarray | None = None
     visible: np.ndarray | None = None
+    origin: np.ndarray | None = None  # grid origin (x, y, z) in metres, grid frame
 
 
 def _read_indexed_matrices(path: Path, size: int) -> dict[int, np.ndarray]:
@@ -104,10 +106,11 @@ class SscbenchDataset:
         masks_path = self.root / "preprocess" / "masks" / seq / f"{frame:06d}.npz"
         labels = np.load(labels_path) if labels_path.is_file() else None
         fov = visible = None
+        origin = SSCBENCH_ORIGIN.copy()
         if masks_path.is_file():
             with np.load(masks_path) as masks:
-                fov, visible = masks["fov"], masks["visible"]
-        return SscSample(**vars(base), labels=labels, fov=fov, visible=visible)
+                fov, visible, origin = masks["fov"], masks["visible"], masks["origin"]
+        return SscSample(**vars(base), labels=labels, fov=fov, visible=visible, origin=origin)
 
     def camera(self, view: str = "image_00") -> PinholeCamera:
         xx = view[-2:]

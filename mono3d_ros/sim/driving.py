@@ -26,7 +26,7 @@ from mono3d_ros.sim.palettes import PALETTES
 from mono3d_ros.sim.presets import DrivePreset
 from mono3d_ros.sim.render import RayScene, camera_rays, render_view
 from mono3d_ros.sim.rig import CAMERA_NAMES, RigCamera, lidar_pose, make_rig
-from mono3d_ros.sim.voxels import VoxelGrid, voxelize
+from mono3d_ros.sim.voxels import VoxelGrid, grid_origin, voxelize
 
 START_S = 30.0  # metres of world behind the first frame
 LOOKAHEAD = 130.0  # metres of world beyond the last frame
@@ -147,6 +147,6 @@ class DriveSimulator:
         if index in self.voxel_frames:
             front = cameras["camera"]
             voxels = voxelize([self.world.static, dynamic], self.world.solids + dynamic_solids, front.T_world_cam,
-                              front.camera, front.depth)
+                              front.camera, front.depth, grid_origin(self.preset.camera_height))
         stamp = self.start_ns + int(round(index * 1e9 / self.preset.fps))
         return DriveFrame(index, stamp, T_wv, cameras, voxels)

@@ -52,7 +52,7 @@ def pose_message(T: np.ndarray, stamp_ns: int, parent: str = "world") -> Any:
 def voxel_cloud(voxels: VoxelGrid, header: Any) -> Any:
     """PointCloud2 of the occupied voxel centres (camera optical frame) with their labels."""
     occupied = voxels.labels > 0
-    centres = grid_to_cam(voxel_centres_grid()[occupied])
+    centres = grid_to_cam(voxel_centres_grid(voxels.origin)[occupied])
     cloud = np.zeros(len(centres), VOXEL_DTYPE)
     cloud["x"], cloud["y"], cloud["z"] = centres.T.astype(np.float32)
     cloud["label"] = voxels.labels[occupied]

@@ -9,7 +9,7 @@ Layout::
     <root>/data_2d_raw/<seq>/image_0x/data_rect/<10 digits>.png   RGB
     <root>/data_2d_semantics/<seq>/image_0x/<10 digits>.png       uint8 SSCBench unified ids (2-D labels)
     <root>/preprocess/labels/<seq>/<6 digits>_1_1.npy              uint8 (256, 256, 32) voxel labels
-    <root>/preprocess/masks/<seq>/<6 digits>.npz                   fov, visible bool masks (sim only)
+    <root>/preprocess/masks/<seq>/<6 digits>.npz                   fov, visible masks, grid origin (sim only)
     <root>/sim_meta_<seq>.json                       preset and views of the sequence
 
 Views: image_00 = front camera, image_01 = stereo right, image_02 / image_03 = side left / right (pinhole,
@@ -80,7 +80,7 @@ class SscbenchWriter:
         if frame.voxels is not None:
             np.save(self.root / "preprocess" / "labels" / self.seq / f"{i:06d}_1_1.npy", frame.voxels.labels)
             np.savez_compressed(self.root / "preprocess" / "masks" / self.seq / f"{i:06d}.npz",
-                                fov=frame.voxels.fov, visible=frame.voxels.visible)
+                                fov=frame.voxels.fov, visible=frame.voxels.visible, origin=frame.voxels.origin)
 
     def close(self) -> None:
         poses_dir = self.root / "data_poses" / self.seq

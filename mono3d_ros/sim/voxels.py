@@ -5,8 +5,11 @@ to the front camera (so it tilts with the camera's pitch) with its origin at the
 ``p_cam = R_CAM_GRID @ p_grid`` (optical z = grid x, optical x = -grid y, optical y = -grid z).  SSCBench
 puts the grid in the Velodyne frame (KITTI: 1.73 m above the road); we use the camera centre instead, so a
 camera at h = 1.65 m sees the road at grid z = -1.65 (index 1).  Voxel (i, j, k) spans
-``ORIGIN + 0.2 * [i, i+1) x [j, j+1) x [k, k+1)`` with ORIGIN = (0, -25.6, -2) m: 256 x 256 x 32 voxels,
-51.2 x 51.2 x 6.4 m, index order [x, y, z].
+``origin + 0.2 * [i, i+1) x [j, j+1) x [k, k+1)``: 256 x 256 x 32 voxels, 51.2 x 51.2 x 6.4 m, index order
+[x, y, z].  ``origin`` = SSCBench's (0, -25.6, -2) m for the KITTI-like 1.65 m camera (road at index 1);
+for other camera heights h it is (0, -25.6, -2 - (h - 1.65)) so that the grid covers the same volume above
+the road (SSCBench's grid is fixed to its vehicle, not to the sensor height; a Waymo-like 2.12 m camera
+would otherwise put the road below the grid).  :func:`grid_origin` computes it; it is stored with every grid.
 
 Labels come from the meshes: surfaces are sampled densely (``density`` points per m², majority class per
 voxel) and the interiors of solid objects (buildings, vehicles, tree crowns) are filled.  0 = empty.
@@ -24,23 +27,31 @@ from mono3d_ros.sim.mesh import SceneMesh, Solid
 
 VOXEL_SIZE = 0.2
 GRID_SHAPE = (256, 256, 32)
-GRID_ORIGIN = np.array([0.0, -25.6, -2.0])
+SSCBENCH_ORIGIN = np.array([0.0, -25.6, -2.0])
+SSCBENCH_SENSOR_HEIGHT = 1.65  # the camera height at which our grid equals SSCBench's origin exactly
+
+
+def grid_origin(camera_height: float) -> np.ndarray:
+    """Grid origin in the camera-attached grid frame: SSCBench's (0, -25.6, -2) for a 1.65 m camera, lowered
+    or raised with the camera height so the road always lies 0.35 m above the grid floor (index 1)."""
+    return SSCBENCH_ORIGIN - np.array([0.0, 0.0, camera_height - SSCBENCH_SENSOR_HEIGHT])
 R_CAM_GRID = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
 
 
 @dataclass
 class VoxelGrid:
-    """``labels`` uint8 (256, 256, 32), ``fov`` and ``visible`` bool masks of the same shape."""
+    """``labels`` uint8 (256, 256, 32), ``fov`` and ``visible`` bool masks of the same shape, grid ``origin``."""
 
     labels: np.ndarray
     fov: np.ndarray
     visible: np.ndarray
+    origin: np.ndarray
 
 
-def voxel_centres_grid() -> np.ndarray:
+def voxel_centres_grid(origin: np.ndarray) -> np.ndarray:
     """Centres (256, 256, 32, 3) in the grid frame."""
     idx = np.stack(np.meshgrid(*[np.arange(n) for n in GRID_SHAPE], indexing="ij"), axis=-1)
-    return GRID_ORIGIN + (idx + 0.5) * VOXEL_SIZE
+    return origin + (idx + 0.5) * VOXEL_SIZE
 
 
 def grid_to_cam(points_grid: np.ndarray) -> np.ndarray:
@@ -51,10 +62,10 @@ def cam_to_grid(points_cam: np.ndarray) -> np.ndarray:
     return points_cam @ R_CAM_GRID
 
 
-def grid_index(points_grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def grid_index(points_grid: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Integer voxel indices (N, 3) of grid-frame points and a mask of those inside the grid (NaN: outside)."""
     finite = np.isfinite(points_grid).all(axis=1)
-    scaled = np.where(finite[:, None], (points_grid - GRID_ORIGIN) / VOXEL_SIZE, -1.0)
+    scaled = np.where(finite[:, None], (points_grid - origin) / VOXEL_SIZE, -1.0)
     ijk = np.floor(scaled).astype(np.int64)
     inside = finite & ((ijk >= 0) & (ijk < np.array(GRID_SHAPE))).all(axis=1)
     return ijk, inside
@@ -100,40 +111,41 @@ def _majority(flat_index: np.ndarray, labels: np.ndarray, size: int) -> np.ndarr
 
 
 def voxelize(meshes: list[SceneMesh], solids: list[Solid], T_world_cam: np.ndarray, camera: PinholeCamera,
-             depth: np.ndarray, spacing: float = 0.1) -> VoxelGrid:
+             depth: np.ndarray, origin: np.ndarray, spacing: float = 0.1) -> VoxelGrid:
     """Ground-truth voxel grid of the front camera at pose ``T_world_cam`` (optical -> world)."""
     T_world_grid = T_world_cam.copy()
     T_world_grid[:3, :3] = T_world_cam[:3, :3] @ R_CAM_GRID
     T_grid_world = np.linalg.inv(T_world_grid)
-    lo, hi = GRID_ORIGIN, GRID_ORIGIN + np.array(GRID_SHAPE) * VOXEL_SIZE
+    lo, hi = origin, origin + np.array(GRID_SHAPE) * VOXEL_SIZE
     size = int(np.prod(GRID_SHAPE))
 
     local = [m.transformed(T_grid_world) for m in meshes if m.num_faces]
     points, labels = zip(*[_surface_points(m, lo, hi, spacing) for m in local])
-    ijk, inside = grid_index(np.concatenate(points))
+    ijk, inside = grid_index(np.concatenate(points), origin)
     flat = np.ravel_multi_index(ijk[inside].T, GRID_SHAPE)
     grid = _majority(flat, np.concatenate(labels)[inside], size)
 
     for solid in (s.transformed(T_grid_world) for s in solids):
         b = solid.world_bounds()  # bounds in the grid frame
-        i0 = np.clip(np.floor((b[0] - GRID_ORIGIN) / VOXEL_SIZE).astype(int), 0, GRID_SHAPE)
-        i1 = np.clip(np.ceil((b[1] - GRID_ORIGIN) / VOXEL_SIZE).astype(int), 0, GRID_SHAPE)
+        i0 = np.clip(np.floor((b[0] - origin) / VOXEL_SIZE).astype(int), 0, GRID_SHAPE)
+        i1 = np.clip(np.ceil((b[1] - origin) / VOXEL_SIZE).astype(int), 0, GRID_SHAPE)
         if (i1 <= i0).any():
             continue
         sub = np.stack(np.meshgrid(*[np.arange(a, c) for a, c in zip(i0, i1)], indexing="ij"), -1).reshape(-1, 3)
         flat_sub = np.ravel_multi_index(sub.T, GRID_SHAPE)
-        fill = solid.contains(GRID_ORIGIN + (sub + 0.5) * VOXEL_SIZE) & (grid[flat_sub] == 0)
+        fill = solid.contains(origin + (sub + 0.5) * VOXEL_SIZE) & (grid[flat_sub] == 0)
         grid[flat_sub[fill]] = solid.label
 
-    fov, visible = visibility_masks(camera, depth)
-    return VoxelGrid(grid.reshape(GRID_SHAPE), fov, visible)
+    fov, visible = visibility_masks(camera, depth, origin)
+    return VoxelGrid(grid.reshape(GRID_SHAPE), fov, visible, origin)
 
 
-def visibility_masks(camera: PinholeCamera, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def visibility_masks(camera: PinholeCamera, depth: np.ndarray, origin: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """(fov, visible) masks of the grid for the front camera and its z-depth image (NaN = sky).
 
     The grid is axis-aligned with the camera, so u depends on (i, j) only and v on (i, k) only."""
-    x, y, z = (GRID_ORIGIN[a] + (np.arange(GRID_SHAPE[a]) + 0.5) * VOXEL_SIZE for a in range(3))
+    x, y, z = (origin[a] + (np.arange(GRID_SHAPE[a]) + 0.5) * VOXEL_SIZE for a in range(3))
     u = np.rint(camera.fx * -y[None, :] / x[:, None] + camera.cx)  # (I, J)
     v = np.rint(camera.fy * -z[None, :] / x[:, None] + camera.cy)  # (I, K)
     u_ok = (u >= 0) & (u < camera.width)
