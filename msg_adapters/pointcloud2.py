@@ -101,9 +101,9 @@ def _point_field(name: str, field: tuple[np.dtype, int], flavor: str) -> Any:
     dtype, offset = field[0], field[1]
     element, shape = dtype.base, dtype.shape
     code = _DATATYPES.get(element.newbyteorder("="))
-    if code is None or len(shape) > 1:
+    count = shape[0] if len(shape) == 1 else 1
+    if code is None or len(shape) > 1 or count < 1:
         raise ValueError(f"field {name!r} of type {dtype} has no PointField datatype")
-    count = shape[0] if shape else 1
     return make("sensor_msgs/msg/PointField", flavor, name=name, offset=offset, datatype=code, count=count)
 
 

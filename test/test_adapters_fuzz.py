@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 
 from msg_adapters.camera_info import camera_info_to_camera, camera_to_camera_info
 from msg_adapters.compressed import (compressed_depth_to_metres, compressed_to_numpy, depth_to_compressed_depth,
@@ -287,3 +288,17 @@ def test_multiarrays_round_trip_or_raise_value_error(shape: list, dtype: np.dtyp
     result = raises_only_value_error(multiarray_to_numpy, SimpleNamespace(layout=layout, data=bytes(data)))
     if result is not None and dims:
         assert list(result.shape) == [s for s, _ in dims]
+
+
+@FUZZ
+@given(data=st.data(), dtype=hnp.nested_dtypes(max_itemsize=64).filter(lambda d: d.names is not None),
+       shape=st.sampled_from([(0,), (3,), (2, 2)]))
+def test_any_structured_array_becomes_a_cloud_or_a_value_error(data: st.DataObject, dtype: np.dtype,
+                                                               shape: tuple[int, ...]) -> None:
+    points = data.draw(hnp.arrays(dtype, shape))
+    msg = raises_only_value_error(numpy_to_pointcloud2, points, flavor="rosbags")
+    if msg is not None:
+        back = pointcloud2_to_numpy(msg, keep_organised=True).reshape(points.shape)
+        for name in dtype.names:  # a (1,) sub-array comes back as a scalar field (PointField count 1)
+            expected = points[name].astype(points[name].dtype.newbyteorder("="))
+            assert same_bits(back[name].reshape(expected.shape), expected)

@@ -130,6 +130,7 @@ def test_xyz_requires_scalar_xyz_fields() -> None:
     (np.zeros(3, np.float32), "structured"),
     (np.zeros(3, [("flag", "?")]), "no PointField datatype"),
     (np.zeros(3, [("m", "f4", (2, 2))]), "no PointField datatype"),
+    (np.zeros(3, [("m", "f4", (0,))]), "no PointField datatype"),
 ])
 def test_bad_arrays_raise_value_error(points: np.ndarray, message: str) -> None:
     with pytest.raises(ValueError, match=message):
