@@ -12,7 +12,7 @@ from msg_adapters.camera_info import camera_to_camera_info
 from msg_adapters.header import make_header
 from msg_adapters.image import image_to_depth, numpy_to_image
 from msg_adapters.keypoints import keypoints_to_pointcloud2
-from msg_adapters.markers import CUBE_LIST, DELETEALL, SPHERE_LIST, TRIANGLE_LIST, marker_to_numpy
+from msg_adapters.markers import CUBE_LIST, DELETEALL, SPHERE_LIST, TRIANGLE_LIST
 from msg_adapters.pointcloud2 import pointcloud2_to_numpy
 
 HEADER = make_header(1_700_000_000_123_456_789, "camera_optical_frame")

@@ -12,14 +12,15 @@ A node is a short subclass of :class:`PerceptionNode` that lists what differs::
             return MyAlgorithm(**params)
 
         def to_messages(self, result, header):  # algorithm result -> {output name: message}
-            return {"voxels": adapters.to_cloud(result.points, header)}
+            return {"voxels": xyz_to_pointcloud2(result.centres, header)}  # msg_adapters only
 
 Plug-in contract for the algorithm developers (no need to edit this file):
 
 - ``make_algorithm(params)`` gets every declared parameter as a plain dict and returns an object with
   ``process(frame: contract.Frame) -> result | None`` and ``diagnostics() -> Mapping`` (extra key/values
-  for /diagnostics).  It runs in the node's constructor; if it raises, the node logs the one-line reason,
-  reports "algorithm failed to load" on /diagnostics and keeps running with no algorithm.
+  for /diagnostics).  It runs when the node starts (constructor; ``configure`` for the lifecycle variant);
+  if it raises, the node logs the one-line reason, reports "algorithm failed to load" on /diagnostics and
+  keeps running with no algorithm.  Returning an object with ``loaded = False`` marks a placeholder.
 - ``process`` is called on the worker thread with the newest paired, checked frame (RGB uint8 image,
   PinholeCamera of the same size, decoded extras).  An exception in it skips that frame (counted as
   ``algorithm_error``) and the node carries on.  Services registered with :meth:`add_trigger` call a
@@ -42,7 +43,7 @@ import sys
 import threading
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, ClassVar, Sequence
+from typing import Any, ClassVar, Sequence
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -64,9 +65,8 @@ from std_srvs.srv import Trigger
 from mono3d_ros.nodes import inputs
 from mono3d_ros.nodes.contract import Algorithm, BadInput, NoAlgorithm
 from mono3d_ros.nodes.diagnostics import NodeStats
-from mono3d_ros.nodes.sync import IMAGE, Mailbox, Paired, StampSync
-
-CAMERA_INFO = "camera_info"
+from mono3d_ros.nodes.sync import CAMERA_INFO, IMAGE, Mailbox, Paired, StampSync
+from msg_adapters.header import stamp_to_ns
 
 
 @dataclass(frozen=True)
@@ -283,8 +283,7 @@ class PerceptionNode(Node):
     def _on_message(self, stream: str, msg: Any) -> None:
         if stream == IMAGE:
             self._stats.frame_received()
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        self._hand_over(self._sync.add(stream, stamp, msg, time.monotonic()))
+        self._hand_over(self._sync.add(stream, stamp_to_ns(msg.header.stamp), msg, time.monotonic()))
 
     def _poll_sync(self) -> None:
         self._hand_over(self._sync.poll(time.monotonic()))

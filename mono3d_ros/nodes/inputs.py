@@ -11,14 +11,12 @@ import numpy as np
 
 from mono3d_ros.camera import PinholeCamera
 from mono3d_ros.nodes.contract import BadInput, Frame
-from mono3d_ros.nodes.sync import IMAGE, Paired
+from mono3d_ros.nodes.sync import CAMERA_INFO, IMAGE, Paired
 from msg_adapters.camera_info import camera_info_to_camera
 from msg_adapters.compressed import compressed_to_rgb8
 from msg_adapters.header import stamp_to_ns
 from msg_adapters.image import image_to_numpy, pixel_format, to_rgb8
 from msg_adapters.keypoints import pointcloud2_to_keypoints
-
-CAMERA_INFO = "camera_info"
 
 
 def decode(paired: Paired, extra_kinds: Mapping[str, str], params: Mapping[str, Any]) -> Frame:
@@ -111,4 +109,5 @@ def _keypoints(name: str, msg: Any, camera: PinholeCamera, params: Mapping[str, 
     return keypoints
 
 
-DECODERS: dict[str, Callable[[str, Any, PinholeCamera, Mapping[str, Any]], Any]] = {"mono8": _mono8, "keypoints": _keypoints}
+Decoder = Callable[[str, Any, PinholeCamera, Mapping[str, Any]], Any]
+DECODERS: dict[str, Decoder] = {"mono8": _mono8, "keypoints": _keypoints}

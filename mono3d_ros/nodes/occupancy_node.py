@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import Any, Sequence
 
 import numpy as np
-from sensor_msgs.msg import Image, PointCloud2
+from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header, MultiArrayDimension, UInt8MultiArray
 from visualization_msgs.msg import MarkerArray
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any, Generic, Iterable, TypeVar
 
 IMAGE = "image"
+CAMERA_INFO = "camera_info"
 
 T = TypeVar("T")
 
