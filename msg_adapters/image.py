@@ -81,10 +81,11 @@ def infer_encoding(array: np.ndarray) -> str:
     if array.ndim not in (2, 3):
         raise ValueError(f"images are (H, W) or (H, W, C) arrays, got shape {array.shape}")
     channels = 1 if array.ndim == 2 else array.shape[2]
-    if array.dtype == np.uint8 and channels in (1, 3, 4):
+    dtype = array.dtype.newbyteorder("=")
+    if dtype == np.uint8 and channels in (1, 3, 4):
         return {1: "mono8", 3: "rgb8", 4: "rgba8"}[channels]
     for depth, code in _CV_DEPTHS.items():
-        if array.dtype == np.dtype(code):
+        if dtype == np.dtype(code):
             return f"{depth}C{channels}"
     raise ValueError(f"no image encoding for {array.dtype} arrays")
 

@@ -302,3 +302,18 @@ def test_any_structured_array_becomes_a_cloud_or_a_value_error(data: st.DataObje
         for name in dtype.names:  # a (1,) sub-array comes back as a scalar field (PointField count 1)
             expected = points[name].astype(points[name].dtype.newbyteorder("="))
             assert same_bits(back[name].reshape(expected.shape), expected)
+
+
+@FUZZ
+@given(pixels=hnp.arrays(st.one_of(st.sampled_from(["u1", "u2", "<f4", ">f4", "i2", ">u2", "f8"]),
+                                   hnp.scalar_dtypes()),
+                         st.one_of(hnp.array_shapes(min_dims=2, max_dims=2, max_side=4),
+                                   st.tuples(st.integers(0, 3), st.integers(0, 3), st.integers(1, 4)),
+                                   hnp.array_shapes(min_dims=0, max_dims=4, max_side=4))),
+       encoding=st.one_of(st.none(), st.sampled_from(KNOWN_ENCODINGS)))
+def test_any_array_becomes_an_image_or_a_value_error(pixels: np.ndarray, encoding: str | None) -> None:
+    msg = raises_only_value_error(numpy_to_image, pixels, encoding, flavor="rosbags")
+    if msg is not None:
+        expected = pixels.astype(pixels.dtype.newbyteorder("="))  # (H, W, 1) comes back as (H, W)
+        assert same_bits(image_to_numpy(msg).reshape(pixels.shape), expected)
+    raises_only_value_error(numpy_to_compressed, pixels, encoding or "rgb8", codec="png")

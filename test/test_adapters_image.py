@@ -106,6 +106,7 @@ def test_bad_arrays_raise_value_error(pixels: np.ndarray, encoding: str | None, 
     (np.zeros((1, 1), np.uint8), "mono8"), (np.zeros((1, 1, 3), np.uint8), "rgb8"),
     (np.zeros((1, 1, 4), np.uint8), "rgba8"), (np.zeros((1, 1), np.uint16), "16UC1"),
     (np.zeros((1, 1), np.float32), "32FC1"), (np.zeros((1, 1, 2), np.int16), "16SC2"),
+    (np.zeros((1, 1), ">f4"), "32FC1"),
 ])
 def test_infer_encoding(pixels: np.ndarray, expected: str) -> None:
     assert infer_encoding(pixels) == expected
