@@ -7,7 +7,7 @@ Deterministic from ``cfg.seed``: every random choice draws from generators seede
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Iterator
+from typing import Iterable, Iterator
 
 import numpy as np
 
@@ -92,13 +92,14 @@ class IndoorSequence:
         """Undeformed scene vertices in the camera frame."""
         return self.to_camera(self.scene.vertices)
 
-    def frames(self) -> Iterator[IndoorFrame]:
+    def frames(self, indices: Iterable[int] | None = None) -> Iterator[IndoorFrame]:
+        """Render the frames ``indices`` (all by default) in order; each frame depends only on its own index."""
         cfg = self.cfg
         soft = SoftFurniture(self.scene, cfg.deform)
         renderer = IndoorRenderer(self.scene, self.camera, self.T_room_cam)
         lateral = max(cfg.room.structure_spacing, cfg.room.rigid_spacing, cfg.room.deformable_spacing)
         period_ns = int(round(1e9 / cfg.motion.fps))
-        for i in range(self.num_frames):
+        for i in range(self.num_frames) if indices is None else indices:
             rng = np.random.default_rng([cfg.seed, 7, i])
             bodies = [person[i] for person in self.bodies]
             deformation = soft.deform(np.concatenate([b.vertices for b in bodies]))
