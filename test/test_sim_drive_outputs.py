@@ -33,8 +33,9 @@ def test_cli_rejects_bad_input(tmp_path, capsys):
     assert mono3d(["sim", "drive", "--preset", "nope", "--out", str(tmp_path / "a")]) == 2
     assert mono3d(["sim", "drive", "--condition", "snow", "--frames", "1", "--out", str(tmp_path / "a")]) == 2
     assert mono3d(["sim", "drive", "--format", "png", "--out", str(tmp_path / "a")]) == 2
+    assert mono3d(["sim", "drive", "--height", "-1", "--out", str(tmp_path / "a")]) == 2
     err = capsys.readouterr().err
-    assert err.count("mono3d: error:") == 4 and "Traceback" not in err
+    assert err.count("mono3d: error:") == 5 and "Traceback" not in err
 
 
 @pytest.fixture(scope="module")

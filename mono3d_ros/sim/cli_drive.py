@@ -45,6 +45,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--traffic", type=float, dest="traffic_density", help="traffic/people density factor")
     parser.add_argument("--speed", type=float, help="ego speed in m/s")
     parser.add_argument("--no-shadows", action="store_const", const=False, dest="shadows")
+    parser.add_argument("--baseline", type=float, dest="stereo_baseline", help="stereo baseline in m (0.54)")
+    parser.add_argument("--side-yaw", type=float, dest="side_yaw_deg", help="side camera yaw in degrees (90)")
+    parser.add_argument("--fps", type=float, help="frame rate in Hz (10)")
     parser.add_argument("--seed", type=int, help="world and noise seed")
     parser.add_argument("--frames", type=int, default=100)
     parser.add_argument("--cameras", default=",".join(CAMERA_NAMES),
@@ -69,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
     preset = make_preset(args.preset, width=width, height=height, focal=args.focal,
                          camera_height=args.camera_height, pitch_deg=args.pitch_deg, condition=args.condition,
                          palette=args.palette, traffic_density=args.traffic_density, speed=args.speed,
-                         shadows=args.shadows, seed=args.seed)
+                         shadows=args.shadows, seed=args.seed, stereo_baseline=args.stereo_baseline,
+                         side_yaw_deg=args.side_yaw_deg, fps=args.fps)
     every = args.voxel_every or (5 if "sscbench" in formats else 0)
     voxel_frames = tuple(range(0, args.frames, every)) if every > 0 else ()
     cameras = tuple(c.strip() for c in args.cameras.split(",") if c.strip())

@@ -30,7 +30,7 @@ CONDITIONS: dict[str, Condition] = {
         noise_sigma=0.006, shot_noise=0.0005), headlights=True, street_lights=True),
     "night": Condition("night", Lighting(
         sun_rgb=_v(0.0, 0.0, 0.0), ambient_rgb=_v(0.004, 0.005, 0.008), sky_zenith_rgb=_v(0.003, 0.004, 0.01),
-        sky_horizon_rgb=_v(0.02, 0.018, 0.02), shadows=False, exposure=2.2, noise_sigma=0.012,
+        sky_horizon_rgb=_v(0.02, 0.018, 0.02), shadows=False, exposure=1.8, noise_sigma=0.012,
         shot_noise=0.003), headlights=True, street_lights=True),
     "rain": Condition("rain", Lighting(
         sun_rgb=_v(0.15, 0.15, 0.16), ambient_rgb=_v(0.4, 0.42, 0.46), sky_zenith_rgb=_v(0.4, 0.42, 0.45),
@@ -53,7 +53,7 @@ def headlights(T_world_vehicle: np.ndarray, intensity: float = 14.0) -> tuple[Po
 
 
 def street_lights(lamps: np.ndarray, near: np.ndarray, count: int = 8,
-                  intensity: float = 6.0) -> tuple[PointLight, ...]:
+                  intensity: float = 2.5) -> tuple[PointLight, ...]:
     """The ``count`` street lamps nearest to ``near`` as warm point lights."""
     if len(lamps) == 0:
         return ()

@@ -77,7 +77,7 @@ def sheet_row(preset_name: str, condition: str, frame_index: int = 8, seed: int 
     panels = [_caption(_fit(cam.rgb), title), _caption(_fit(depth_colour(cam.depth)), "depth 2-80 m (log)"),
               _caption(_fit(depth_colour(lidar), nearest=True), "LiDAR depth"),
               _caption(_fit(colorize(cam.semantic), nearest=True), "semantics")]
-    bev = _fit(voxel_bev(frame.voxels), height=max(panels[0].shape[0], 128), nearest=True)
+    bev = _fit(voxel_bev(frame.voxels), height=panels[0].shape[0], nearest=True)
     panels = [np.pad(p, ((0, bev.shape[0] - p.shape[0]), (0, 2), (0, 0)), constant_values=255) for p in panels]
     return np.concatenate(panels + [_caption(bev, "voxels BEV")], axis=1)
 

@@ -62,4 +62,12 @@ def make_preset(name: str, **overrides: Any) -> DrivePreset:
     bad = set(overrides) - known
     if bad:
         raise UserError(f"unknown preset field(s) {', '.join(sorted(bad))}")
-    return replace(PRESETS[name], **{k: v for k, v in overrides.items() if v is not None})
+    preset = replace(PRESETS[name], **{k: v for k, v in overrides.items() if v is not None})
+    positive = {"camera height": preset.camera_height, "fps": preset.fps, "focal": preset.focal_px,
+                "width": preset.width, "height": preset.height}
+    for what, value in positive.items():
+        if not value > 0:
+            raise UserError(f"{what} must be positive, got {value}")
+    if preset.speed < 0 or preset.traffic_density < 0:
+        raise UserError("speed and traffic density must not be negative")
+    return preset
