@@ -116,7 +116,7 @@ def _adam(tensors, lr, steps, halve_every, energy_fn, trace: list[float]) -> Non
         e.backward()
         opt.step()
         sched.step()
-        trace.append(float(e))
+        trace.append(float(e.detach()))
     for x in tensors:
         x.requires_grad_(False)
 

@@ -42,6 +42,7 @@ class Stage3Config(Stage2Config):
     min_controls: int = 2
     arap_iters: int = 10
     body_stride: int = 4
+    deform: bool = True  # False: static-scene refinement (no ARAP), the PROX-style baseline
 
     def weights(self) -> dict[str, float]:
         return {**super().weights(), "pen": self.w_pen}
@@ -104,6 +105,8 @@ class JointFitter:
 
     def _deformation(self, scene: SceneMesh, params: BodyParams, contacts: Contacts, step: int) -> Deformation:
         c = self.config
+        if not c.deform:
+            return Deformation(scene, np.zeros(0, np.int64), np.zeros(0, np.int64))
         with torch.no_grad():
             out = self.body(params)
             normals = self.body.vertex_normals(out.vertices)[0].numpy().astype(np.float64)

@@ -42,7 +42,7 @@ class SceneMesh:
 
     @cached_property
     def normals(self) -> np.ndarray:
-        return np.asarray(self.mesh.vertex_normals, dtype=np.float64)
+        return np.array(self.mesh.vertex_normals, dtype=np.float64)
 
     @cached_property
     def is_deformable(self) -> np.ndarray:

@@ -1,0 +1,128 @@
+"""MoCapDeform per frame: stage 1 (keypoints), contacts + raycast + stage 2 (global pose), stage 3 (deformation).
+
+Each person keeps its own state across frames (by index in the keypoint array): stage 1 and 2 warm-start from
+the previous frame's final fit and the temporal terms tie each stage to it.  With several people, stage 3 runs
+person after person, each deforming the scene as left by the previous one.  ``stages`` selects how far to go
+(1, 2 or 3); ``deform=False`` turns stage 3 into a static-scene refinement (nearest-vertex contacts and the
+normal-test penetration term, the PROX-style baseline of the benchmark).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from mono3d_ros.body import BodyModel, BodyParams, load_body_model
+from mono3d_ros.camera import PinholeCamera
+from mono3d_ros.mocap.contacts import ContactEstimator, PartPriorContacts, contact_ids
+from mono3d_ros.mocap.fit_global import Contacts, GlobalFitter, Stage2Config
+from mono3d_ros.mocap.fit_initial import InitialFitter, Stage1Config
+from mono3d_ros.mocap.fit_joint import Deformation, JointFitter, Stage3Config
+from mono3d_ros.mocap.losses import reprojection_error_px
+from mono3d_ros.mocap.projection import intrinsics
+from mono3d_ros.mocap.raycast import RaycastHits, raycast_contacts
+from mono3d_ros.mocap.scene import SceneMesh
+
+
+@dataclass
+class PipelineConfig:
+    layout: str = "coco17"
+    stages: int = 3
+    deform: bool = True
+    raycast: bool = True  # False: every contact is 'unseen' (nearest-vertex contacts only)
+    contact_stride: int = 2  # use every n-th contact vertex (speed)
+    dbscan_eps_m: float = 0.5
+    dbscan_min_samples: int = 2
+    min_hits: int = 10
+    stage1: Stage1Config = field(default_factory=Stage1Config)
+    stage2: Stage2Config = field(default_factory=Stage2Config)
+    stage3: Stage3Config = field(default_factory=Stage3Config)
+
+
+@dataclass
+class PersonResult:
+    params: BodyParams  # final
+    stage_params: dict[str, BodyParams]
+    vertices: np.ndarray  # (V, 3) final body, camera frame
+    joints: np.ndarray  # (20, 3)
+    contacts: Contacts | None
+    reprojection_px: float
+
+
+@dataclass
+class FrameResult:
+    people: list[PersonResult]
+    scene: SceneMesh  # deformed (or the input scene)
+    deformations: list[Deformation]
+    seconds: dict[str, float]  # per stage, summed over people
+
+
+class MoCapPipeline:
+    def __init__(self, scene: SceneMesh, camera: PinholeCamera, body: BodyModel | None = None,
+                 config: PipelineConfig | None = None, contacts: ContactEstimator | None = None) -> None:
+        self.scene, self.camera = scene, camera
+        self.body = body or load_body_model()
+        self.config = config or PipelineConfig()
+        c = self.config
+        c.stage3.deform = c.deform
+        self.stage1 = InitialFitter(self.body, c.stage1)
+        self.stage2 = GlobalFitter(self.body, c.stage2)
+        self.stage3 = JointFitter(self.body, c.stage3)
+        self.contacts = contacts or PartPriorContacts()
+        self.K = intrinsics(camera)
+        self.previous: dict[int, BodyParams] = {}
+
+    def reset(self) -> None:
+        self.previous.clear()
+
+    def _contacts(self, params: BodyParams, mask: np.ndarray | None, up: np.ndarray) -> Contacts:
+        c = self.config
+        with torch.no_grad():
+            out = self.body(params)
+        prob = self.contacts(self.body, params, out, up)
+        ids = contact_ids(prob)[:: c.contact_stride]
+        points = out.vertices[0, ids].numpy().astype(np.float64)
+        hits = RaycastHits.empty()
+        if c.raycast and len(ids):
+            hits = raycast_contacts(points, ids, self.camera, self.scene, mask, c.dbscan_eps_m,
+                                    c.dbscan_min_samples, c.min_hits)
+        unseen = np.setdiff1d(ids, hits.vertex_ids)
+        return Contacts(hits.vertex_ids, hits.points, unseen)
+
+    def process(self, keypoints: np.ndarray, mask: np.ndarray | None = None) -> FrameResult:
+        """keypoints (P, J, 3) u, v, score in the configured layout; mask (H, W) person pixels > 0 (or None)."""
+        c = self.config
+        seconds = {"stage1": 0.0, "contacts": 0.0, "stage2": 0.0, "stage3": 0.0}
+        up = self.scene.up()
+        scene, people, deformations = self.scene, [], []
+        for p, kp in enumerate(np.asarray(keypoints, dtype=np.float64)):
+            prev = self.previous.get(p)
+            t = time.perf_counter()
+            fit = self.stage1.fit_person(kp, c.layout, self.camera, prev)
+            seconds["stage1"] += time.perf_counter() - t
+            stages = {"stage1": fit.params}
+            params, contacts = fit.params, None
+            if c.stages >= 2:
+                t = time.perf_counter()
+                contacts = self._contacts(params, mask, up)
+                seconds["contacts"] += time.perf_counter() - t
+                t = time.perf_counter()
+                params = self.stage2.fit(params, kp, c.layout, self.K, contacts, scene, prev).params
+                seconds["stage2"] += time.perf_counter() - t
+                stages["stage2"] = params
+            if c.stages >= 3:
+                t = time.perf_counter()
+                result = self.stage3.fit(params, kp, c.layout, self.K, contacts, scene, prev)
+                seconds["stage3"] += time.perf_counter() - t
+                params, scene = result.params, result.deformation.scene
+                deformations.append(result.deformation)
+                stages["stage3"] = params
+            self.previous[p] = params
+            with torch.no_grad():
+                out = self.body(params)
+            err = float(reprojection_error_px(out.keypoints(c.layout), torch.as_tensor(kp, dtype=torch.float32),
+                                              self.K, c.stage1.min_score)[0])
+            people.append(PersonResult(params, stages, out.vertices[0].numpy(), out.joints[0].numpy(), contacts, err))
+        return FrameResult(people, scene, deformations, seconds)
