@@ -313,3 +313,47 @@ def test_managed_node_follows_its_lifecycle(bag_factory, run_mono3d, listener, s
     transition(Transition.TRANSITION_CLEANUP)
     assert listener.wait_for(lambda: listener.node.count_publishers("/depth_tta_node/depth") == 0)
     assert node.stop(signal.SIGINT) == 0 and "Traceback" not in node.output
+
+
+def test_mocap_keypoint_faults_and_stamps_jumping_back(bag_factory, run_mono3d, listener, start_node):
+    """Placeholder mocap algorithm: frames that pass the checks count as processed, bad ones as skipped."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from visualization_msgs.msg import MarkerArray
+
+    from msg_adapters.keypoints import keypoints_to_pointcloud2
+
+    def frame(i: int, log_i: int, keypoints: Any) -> list:
+        stamp, log = START + i * PERIOD, START + log_i * PERIOD
+        msgs = [(topic, log + k, msg) for k, (topic, _, msg) in enumerate(_frame(i))]
+        if keypoints is not None:
+            header = make_header(stamp, "camera_optical_frame", "rosbags")
+            msgs.append(("/camera/keypoints", log + 5, keypoints_to_pointcloud2(keypoints, header, "rosbags")))
+        return msgs
+
+    good = np.full((2, 17, 3), 5.0, np.float32)
+    nan = good.copy()
+    nan[1, 4, 0] = np.nan
+    outside = good.copy()
+    outside[0, 0, :2] = (-500.0, 9000.0)  # out of the image: kept, the algorithm weighs it by score
+    plan = [good, good, nan, None, np.zeros((1, 25, 3), np.float32), outside, good]
+    messages = [m for i, kp in enumerate(plan) for m in frame(i, i, kp)]
+    messages += [m for i in range(3) for m in frame(i, len(plan) + i, good)]  # stamps jump back: a bag loop
+    listener.subscribe(MarkerArray, "/mocap_node/markers")
+    listener.subscribe(DiagnosticArray, "/diagnostics")
+    node = start_node("mocap_node", *REMAP, "-r", "keypoints:=/camera/keypoints")
+    listener.wait_for_publisher("/mocap_node/markers")
+    replay(run_mono3d, bag_factory(messages))
+
+    def diag() -> dict:
+        return listener.diagnostics("mocap_node")
+
+    assert listener.wait_for(lambda: int(diag().get("frames_processed", 0)) + int(diag().get("frames_skipped", 0))
+                             >= 8), diag()
+    time.sleep(0.5)
+    d = diag()
+    assert d["skipped_non_finite_keypoints"] == "1" and d["skipped_bad_keypoints"] == "1", d
+    assert int(d.get("skipped_unpaired_keypoints", 0)) <= 1  # frame 3 has no keypoints: it never completes
+    assert int(d["frames_processed"]) >= 6  # 0, 1, 5, 6 and the looped 0-2 (best-effort may lose one)
+    assert d["algorithm_status"] == "no algorithm loaded" and d["_message"] == "no algorithm loaded"
+    assert listener.messages["/mocap_node/markers"] == []  # the placeholder publishes nothing
+    assert node.stop() == 0 and "Traceback" not in node.output
