@@ -69,4 +69,5 @@ def _checked(keypoints: np.ndarray) -> np.ndarray:
     if keypoints.ndim != 3 or keypoints.shape[2] != 3 or keypoints.dtype.kind not in "fiu":
         raise ValueError(f"keypoints must be a numeric (persons, joints, 3) array, got {keypoints.dtype} "
                          f"{keypoints.shape}")
-    return keypoints.astype(np.float32, copy=False)
+    with np.errstate(over="ignore"):  # beyond float32 range becomes inf, as on the wire
+        return keypoints.astype(np.float32, copy=False)

@@ -21,10 +21,11 @@ from msg_adapters.compressed import (compressed_depth_to_metres, compressed_to_n
 from msg_adapters.header import make_header, ns_to_stamp, stamp_to_ns
 from msg_adapters.image import (image_to_depth, image_to_numpy, image_to_rgb8, numpy_to_image, pixel_format)
 from msg_adapters.keypoints import keypoints_to_pointcloud2, pointcloud2_to_keypoints
-from msg_adapters.markers import cube_list_marker, marker_to_numpy, triangle_list_marker
+from msg_adapters.markers import cube_list_marker, marker_to_numpy, sphere_list_marker, triangle_list_marker
 from msg_adapters.multiarray import MULTIARRAY_TYPES, multiarray_to_numpy, numpy_to_multiarray
 from msg_adapters.openpose import parse_openpose
 from msg_adapters.pointcloud2 import POINTFIELD_DTYPES, numpy_to_pointcloud2, pointcloud2_to_numpy
+from msg_adapters.poses import points_to_pose_array
 
 FUZZ = settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 KNOWN_ENCODINGS = ["rgb8", "bgr8", "rgba8", "bgra8", "mono8", "mono16", "16UC1", "32FC1", "8UC3", "32FC3",
@@ -317,3 +318,19 @@ def test_any_array_becomes_an_image_or_a_value_error(pixels: np.ndarray, encodin
         expected = pixels.astype(pixels.dtype.newbyteorder("="))  # (H, W, 1) comes back as (H, W)
         assert same_bits(image_to_numpy(msg).reshape(pixels.shape), expected)
     raises_only_value_error(numpy_to_compressed, pixels, encoding or "rgb8", codec="png")
+
+
+@FUZZ
+@given(values=hnp.arrays(st.one_of(st.sampled_from(["f4", "f8", "u1", ">f4"]), hnp.scalar_dtypes()),
+                         st.one_of(st.tuples(st.integers(0, 2), st.sampled_from([17, 25]), st.just(3)),
+                                   hnp.array_shapes(min_dims=1, max_dims=3, max_side=5))))
+def test_any_array_becomes_keypoints_markers_poses_or_a_value_error(values: np.ndarray) -> None:
+    msg = raises_only_value_error(keypoints_to_pointcloud2, values, flavor="rosbags")
+    if msg is not None and values.shape[1] in (17, 25):
+        layout_name = "coco17" if values.shape[1] == 17 else "body25"
+        with np.errstate(over="ignore"):
+            expected = values.astype(np.float32)
+        assert same_bits(pointcloud2_to_keypoints(msg, layout_name), expected)
+    points = values.reshape(-1, 3) if values.size % 3 == 0 else values
+    raises_only_value_error(points_to_pose_array, points, flavor="rosbags")
+    raises_only_value_error(sphere_list_marker, points, 0.1, values.reshape(-1)[:3] if values.size >= 3 else values)
