@@ -59,7 +59,7 @@ def _messages(bag: Path) -> dict[str, list]:
 def test_bag_export_has_standard_topics(cli_export):
     msgs = _messages(cli_export / "bag")
     for topic in ("/camera/image_raw", "/camera/camera_info", "/stereo_right/image_raw", "/gt/depth",
-                  "/gt/semantic", "/gt/lidar_depth", "/gt/camera_pose"):
+                  "/gt/semantic", "/gt/lidar_depth", "/gt/camera_pose", "/gt/stereo_right/camera_pose"):
         assert len(msgs[topic]) == 3, topic
     assert len(msgs["/gt/voxels"]) == 2  # frames 0 and 2
     image = msgs["/camera/image_raw"][0]
@@ -75,6 +75,9 @@ def test_bag_export_has_standard_topics(cli_export):
     cloud = pointcloud2_to_numpy(msgs["/gt/voxels"][0])
     assert set(cloud.dtype.names) == {"x", "y", "z", "label"} and len(cloud) > 1000
     assert np.all(cloud["label"] > 0) and np.all(cloud["z"] > 0)  # in front of the camera (optical z)
+    left = msgs["/gt/camera_pose"][0].pose.position
+    right = msgs["/gt/stereo_right/camera_pose"][0].pose.position
+    assert np.hypot(left.x - right.x, left.y - right.y) == pytest.approx(0.54, abs=1e-6)
     night = image_to_numpy(image).mean()
     assert night < 80, "night images are dark"
 

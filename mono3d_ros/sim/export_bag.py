@@ -4,7 +4,7 @@ Per frame and camera ``<name>`` (``camera`` = front, frame ``camera_optical_fram
 ``<name>_optical_frame``): ``/<name>/image_raw`` (rgb8) and ``/<name>/camera_info``.  Ground truth of the
 front camera: ``/gt/depth`` (32FC1 z metres, NaN = sky), ``/gt/semantic`` (mono8 SSCBench unified ids),
 ``/gt/lidar_depth`` (32FC1 sparse, NaN = no return), ``/gt/camera_pose`` (geometry_msgs/PoseStamped,
-optical frame -> ``world``) and, on voxel frames, ``/gt/voxels`` (PointCloud2 of occupied voxel centres in
+optical frame -> ``world``; other cameras ``/gt/<name>/camera_pose``) and, on voxel frames, ``/gt/voxels`` (PointCloud2 of occupied voxel centres in
 ``camera_optical_frame``: ``x y z`` float32, ``label`` uint8; grid of :mod:`mono3d_ros.sim.voxels`).
 Messages are rosbags typestore objects built with :mod:`msg_adapters` (flavor ``rosbags``); sim-indoor can
 reuse :func:`image_messages` / :func:`pose_message` for its own topics.
@@ -74,6 +74,8 @@ class DriveBagWriter:
             image, info = image_messages(cf.rgb, cf.camera, header)
             self.bag.write(f"/{name}/image_raw", stamp, image)
             self.bag.write(f"/{name}/camera_info", stamp, info)
+            pose_topic = "/gt/camera_pose" if name == "camera" else f"/gt/{name}/camera_pose"
+            self.bag.write(pose_topic, stamp, pose_message(cf.T_world_cam, stamp))
         front = frame.cameras.get("camera")
         if front is None:
             return
@@ -82,7 +84,6 @@ class DriveBagWriter:
         self.bag.write("/gt/semantic", stamp, numpy_to_image(front.semantic, "mono8", header, FLAVOR))
         if front.lidar_depth is not None:
             self.bag.write("/gt/lidar_depth", stamp, depth_to_image(front.lidar_depth, header, "32FC1", FLAVOR))
-        self.bag.write("/gt/camera_pose", stamp, pose_message(front.T_world_cam, stamp))
         if frame.voxels is not None:
             self.bag.write("/gt/voxels", stamp, voxel_cloud(frame.voxels, header))
 

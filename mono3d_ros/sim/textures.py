@@ -49,7 +49,7 @@ def _mix(n: np.ndarray, seed_term: np.int64) -> np.ndarray:
 def value_noise(p: np.ndarray, seed: int = 0) -> np.ndarray:
     """Smooth 3-D value noise in [-1, 1] at points (N, 3), unit lattice spacing (trilinear, smoothstep)."""
     base = np.floor(p)
-    f = (p - base).astype(np.float32)
+    f = (p - base).astype(np.float32, copy=False)
     w = f * f * (3.0 - 2.0 * f)
     key = base.astype(np.int64) * _PRIMES  # corner keys are sums of per-axis terms
     seed_term = np.int64(seed * 2654435761 % (1 << 31))
@@ -145,7 +145,12 @@ def _pattern(kind: Texture, p: np.ndarray, n: np.ndarray, colour: np.ndarray) ->
 def albedo(kinds: np.ndarray, colours: np.ndarray, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """Linear albedo (N, 3) in [0, 1] of surface points with per-point texture kind and base colour."""
     out = np.empty((len(points), 3), dtype=np.float32)
-    for kind in np.unique(kinds):
-        sel = kinds == kind
-        out[sel] = _pattern(Texture(int(kind)), points[sel], normals[sel], colours[sel].astype(np.float32))
+    points = points.astype(np.float32)  # ~0.1 mm at 1 km: plenty for textures, and faster
+    normals = normals.astype(np.float32)
+    order = np.argsort(kinds, kind="stable")
+    bounds = np.searchsorted(kinds[order], np.arange(len(Texture) + 1))
+    for kind in range(len(Texture)):
+        sel = order[bounds[kind]:bounds[kind + 1]]
+        if len(sel):
+            out[sel] = _pattern(Texture(kind), points[sel], normals[sel], colours[sel].astype(np.float32))
     return np.clip(out, 0.0, 1.0)
