@@ -91,7 +91,7 @@ def load_config(path: str | Path, only: Sequence[str] = ()) -> RunConfig:
     try:
         data = yaml.safe_load(path.read_text())
     except FileNotFoundError:
-        raise UserError(f"config file {path} not found") from None
+        raise UserError(f"config file {path} not found (relative to the current directory)") from None
     except (OSError, yaml.YAMLError) as exc:
         raise UserError(f"cannot read config {path}: {str(exc).splitlines()[0]}") from None
     if not isinstance(data, dict) or not isinstance(data.get("nodes"), dict) or not data["nodes"]:

@@ -324,7 +324,11 @@ class PerceptionNode(Node):
         except Exception as exc:  # one bad frame (or bug) must not take the node down
             self._skip("algorithm_error", f"algorithm failed on this frame: {type(exc).__name__}: {exc}")
             return
-        messages = {} if result is None else self.to_messages(result, paired.parts[IMAGE].header)
+        try:
+            messages = {} if result is None else self.to_messages(result, paired.parts[IMAGE].header)
+        except (ValueError, TypeError) as exc:  # e.g. an algorithm result the adapters refuse
+            self._skip("output_error", f"result cannot be converted to messages: {exc}")
+            return
         for name, msg in messages.items():
             if name in self._outputs and msg is not None:
                 self._outputs[name].publish(msg)

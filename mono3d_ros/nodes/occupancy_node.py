@@ -2,8 +2,9 @@
 
 Subscribes ``image``, ``camera_info`` and optionally ``semantic`` (mono8 class ids from any segmenter);
 publishes ``~/voxels`` (PointCloud2 of occupied voxel centres: x y z float32, label uint8, density
-float32), ``~/grid`` (dense labels as std_msgs/UInt8MultiArray, see :func:`grid_message`) and
-``~/markers`` (one CUBE_LIST per class).  The algorithm returns an
+float32), ``~/grid`` (dense labels as std_msgs/UInt8MultiArray, see :func:`grid_message`; that message
+type has no header, so match it to ``~/voxels`` of the same frame by arrival) and ``~/markers`` (DELETEALL,
+then one CUBE_LIST per class).  The algorithm returns an
 :class:`~mono3d_ros.nodes.contract.OccupancyResult`.
 """
 from __future__ import annotations
