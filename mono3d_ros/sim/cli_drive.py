@@ -11,6 +11,8 @@ Examples::
 from __future__ import annotations
 
 import argparse
+import re
+from dataclasses import replace
 from pathlib import Path
 
 from tqdm import tqdm
@@ -58,6 +60,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--format", default="kitti", help=f"comma list from {', '.join(FORMATS)}")
     parser.add_argument("--out", type=Path, required=True, help="output folder (bag: the bag directory)")
     parser.add_argument("--drive", type=int, default=None, help="drive number in folder names (default: seed)")
+    parser.add_argument("--date", default="2000_01_01",
+                        help="KITTI date folder (YYYY_MM_DD; one per camera calibration)")
+    parser.add_argument("--drives", type=int, default=1,
+                        help="number of drives (seeds seed, seed+1, ...; bags go to OUT/drive_NNNN)")
+
+
+def _output(out: Path, fmt: str, formats: int, drives: int, drive: int) -> Path:
+    """Where format ``fmt`` goes: OUT, or OUT/<fmt> with several formats; bags get one folder per drive."""
+    path = out if formats == 1 else out / fmt
+    return path / f"drive_{drive:04d}" if fmt == "bag" and drives > 1 else path
 
 
 def run(args: argparse.Namespace) -> int:
@@ -77,16 +89,24 @@ def run(args: argparse.Namespace) -> int:
     every = args.voxel_every or (5 if "sscbench" in formats else 0)
     voxel_frames = tuple(range(0, args.frames, every)) if every > 0 else ()
     cameras = tuple(c.strip() for c in args.cameras.split(",") if c.strip())
-    sim = DriveSimulator(preset, args.frames, cameras, lidar=not args.no_lidar, voxel_frames=voxel_frames)
-    drive = preset.seed if args.drive is None else args.drive
-    writers = [make_writer(f, sim, args.out if len(formats) == 1 else args.out / f, drive) for f in formats]
-    try:
-        for frame in tqdm(sim, total=len(sim), desc=f"sim drive {preset.name}/{preset.condition}", unit="frame"):
+    if not re.fullmatch(r"\d{4}_\d{2}_\d{2}", args.date):
+        raise UserError(f"--date must look like 2011_09_26, got {args.date!r}")
+    if args.drives < 1:
+        raise UserError("--drives must be at least 1")
+    for n in range(args.drives):
+        drive_preset = replace(preset, seed=preset.seed + n)
+        drive = (drive_preset.seed if args.drive is None else args.drive + n)
+        sim = DriveSimulator(drive_preset, args.frames, cameras, lidar=not args.no_lidar, voxel_frames=voxel_frames)
+        writers = [make_writer(f, sim, _output(args.out, f, len(formats), args.drives, drive), drive, args.date)
+                   for f in formats]
+        try:
+            for frame in tqdm(sim, total=len(sim), desc=f"sim drive {preset.name}/{preset.condition} #{drive}",
+                              unit="frame"):
+                for writer in writers:
+                    writer.write(frame)
+        finally:
             for writer in writers:
-                writer.write(frame)
-    finally:
-        for writer in writers:
-            writer.close()
-    print(f"wrote {args.frames} frames ({preset.width}x{preset.height}, f={preset.focal_px:.1f}px, "
+                writer.close()
+    print(f"wrote {args.drives} x {args.frames} frames ({preset.width}x{preset.height}, f={preset.focal_px:.1f}px, "
           f"h={preset.camera_height}m, {preset.condition}) as {', '.join(formats)} to {args.out}")
     return 0

@@ -7,12 +7,13 @@ from mono3d_ros.errors import UserError
 from mono3d_ros.sim.driving import DriveSimulator
 
 
-def make_writer(fmt: str, sim: DriveSimulator, out: Path, drive: int):
-    """The writer of format ``fmt`` ('kitti', 'sscbench' or 'bag') for ``sim`` into ``out``."""
+def make_writer(fmt: str, sim: DriveSimulator, out: Path, drive: int, date: str = "2000_01_01"):
+    """The writer of format ``fmt`` ('kitti', 'sscbench' or 'bag') for ``sim`` into ``out``
+    (``date``: the KITTI date folder, one per camera calibration)."""
     if fmt == "kitti":
         from mono3d_ros.sim.export_kitti import KittiWriter
 
-        return KittiWriter(sim, out, drive=drive)
+        return KittiWriter(sim, out, date=date, drive=drive)
     if fmt == "sscbench":
         from mono3d_ros.sim.export_sscbench import SscbenchWriter
 
