@@ -25,7 +25,8 @@ def ros_context():
     from rclpy.context import Context
 
     context = Context()
-    rclpy.init(context=context, args=["--ros-args", "-p", "publish_points:=true", "-p", "algorithm:=none"])
+    rclpy.init(context=context, args=["--ros-args", "-p", "publish_points:=true", "-p", "algorithm:=none",
+                                      "-p", "lazy:=false"])
     yield context
     context.try_shutdown()
 
@@ -143,3 +144,30 @@ def test_compressed_image_input():
     empty.data = b""
     with pytest.raises(BadInput, match="no data"):
         inputs.decode_image(empty, 1000)
+
+
+def test_algorithm_and_conversion_failures_skip_the_frame_only(make_node):
+    from mono3d_ros.nodes.depth_tta_node import DepthTTANode
+
+    class Flaky:
+        def __init__(self):
+            self.calls = 0
+
+        def process(self, frame):
+            self.calls += 1
+            if self.calls == 1:
+                raise RuntimeError("boom")
+            if self.calls == 2:
+                return DepthResult(np.zeros((2, 2, 2, 2), np.float32), frame.camera)  # not an image
+            return DepthResult(np.ones(frame.image.shape[:2], np.float32), frame.camera)
+
+        def diagnostics(self):
+            return {}
+
+    node = make_node(DepthTTANode)
+    node.algorithm = Flaky()
+    for _ in range(3):
+        node._process(_paired())
+    snap = node._stats.snapshot()
+    assert snap["skipped_algorithm_error"] == 1 and snap["skipped_output_error"] == 1
+    assert snap["frames_processed"] == 1 and snap["frames_published"] == 1
