@@ -108,3 +108,16 @@ def test_sample_bags_are_committed_and_small():
         assert topics["/camera/image_raw"] >= 20 and topics["/gt/voxels"] >= 1
     assert total < 10e6
     assert set(PRESETS) >= {"source", "ddad", "waymo"}
+
+
+def test_several_drives_with_consecutive_seeds(tmp_path):
+    out = tmp_path / "kitti"
+    assert mono3d(["sim", "drive", "--drives", "2", "--frames", "2", "--size", "64x24", "--cameras", "camera",
+                   "--no-lidar", "--seed", "7", "--out", str(out)]) == 0
+    from mono3d_ros.datasets.kitti import KittiDataset
+
+    ds = KittiDataset(out)
+    assert [d.name for d in ds.drives] == ["2000_01_01_drive_0007_sync", "2000_01_01_drive_0008_sync"]
+    assert [s.neighbours for s in ds] == [(None, 1), (0, None), (None, 3), (2, None)]
+    assert ds[0].sparse_depth is None and ds[0].dense_depth is not None  # --no-lidar
+    assert not np.array_equal(ds[0].image, ds[2].image)
