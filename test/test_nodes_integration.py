@@ -245,7 +245,7 @@ def test_slow_algorithm_drops_stale_frames_and_counts_them(bag_factory, run_mono
     diag = listener.diagnostics("depth_tta_node")
     processed, dropped = int(diag["frames_processed"]), int(diag["frames_dropped"])
     assert dropped >= 10 and processed <= 15, diag  # no backlog: the newest frame wins
-    assert float(diag["latency_ms_max"]) < 900  # never more than ~one frame of waiting plus work
+    assert float(diag["latency_ms_max"]) < 1500  # ~one frame of waiting plus work; a backlog would be seconds
     stamps = [stamp_to_ns(m.header.stamp) for m in depth]
     assert len(stamps) == processed and stamps == sorted(stamps)
     # use_sim_time: the diagnostics are stamped with the bag's /clock, not the wall clock

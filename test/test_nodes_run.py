@@ -42,7 +42,9 @@ def test_a_crashing_node_does_not_take_down_the_others(tmp_path, start_mono3d, l
     config.write_text(f"nodes:\n  depth_tta_node: {{}}\n  occupancy_node:\n    params_file: {bad_params}\n")
     run = start_mono3d("run", "--config", config)
     assert _wait_for_nodes(listener, {"depth_tta_node"}), run.stop()
-    time.sleep(2.0)  # both started together: the broken one died during its start-up by now
+    children = Path(f"/proc/{run.proc.pid}/task/{run.proc.pid}/children")
+    assert listener.wait_for(lambda: len(children.read_text().split()) == 1, 30)  # the broken one died
+    time.sleep(0.5)  # `mono3d run` notices within 0.2 s
     assert run.proc.poll() is None and "depth_tta_node" in listener.node.get_node_names()
     assert run.stop() == 1  # it reports the failure at the end
     assert "node occupancy_node exited with status 1; the others keep running" in run.stderr
