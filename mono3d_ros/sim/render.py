@@ -16,7 +16,7 @@ from trimesh.ray.ray_pyembree import RayMeshIntersector
 
 from mono3d_ros.camera import PinholeCamera
 from mono3d_ros.sim.mesh import SceneMesh
-from mono3d_ros.sim.textures import albedo
+from mono3d_ros.sim.textures import albedo, lit_windows
 
 
 @dataclass
@@ -134,6 +134,7 @@ class Lighting:
     exposure: float = 1.0
     noise_sigma: float = 0.004  # gaussian read noise (linear units)
     shot_noise: float = 0.0  # photon noise scale: sigma = sqrt(shot_noise * value)
+    window_glow: np.ndarray | None = None  # linear RGB emitted by lit windows (night), None: off
 
 
 @dataclass
@@ -175,7 +176,10 @@ def shade(scene: RayScene, hits: Hits, lighting: Lighting, lights: tuple[PointLi
             cos_axis = -(to_light @ lamp.direction)
             gain *= np.clip((cos_axis - lamp.cos_cone) / (1.0 - lamp.cos_cone), 0.0, 1.0) ** 2
         light = light + gain[:, None] * lamp.intensity
-    return base * light
+    colour = base * light
+    if lighting.window_glow is not None:
+        colour[lit_windows(hits.textures, p, n)] += lighting.window_glow
+    return colour
 
 
 def sky(dirs_world: np.ndarray, lighting: Lighting) -> np.ndarray:

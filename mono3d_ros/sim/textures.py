@@ -85,6 +85,31 @@ def _wall_coordinate(p: np.ndarray, n: np.ndarray) -> np.ndarray:
     return (p[:, :2] * t).sum(axis=1)
 
 
+WINDOW_PERIOD = (2.6, 3.1)  # metres along the wall, metres in height
+
+
+def _window_mask(p: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Window panes of a facade: a grid on vertical walls from 1 m up."""
+    s, z = _wall_coordinate(p, n), p[:, 2]
+    return ((np.abs(n[:, 2]) < 0.5) & (_stripes(s + 0.4, WINDOW_PERIOD[0], 0.5) > 0)
+            & (_stripes(z - 0.9, WINDOW_PERIOD[1], 0.55) > 0) & (z > 1.0))
+
+
+def lit_windows(kinds: np.ndarray, points: np.ndarray, normals: np.ndarray, share: float = 0.35) -> np.ndarray:
+    """Mask of points on window panes of facades that are lit at night (``share`` of the windows, fixed per
+    window by a hash of its grid cell, so the same windows stay lit across frames and views)."""
+    facade = np.isin(kinds, (Texture.FACADE, Texture.BRICK))
+    out = np.zeros(len(points), dtype=bool)
+    if facade.any():
+        p, n = points[facade].astype(np.float32), normals[facade].astype(np.float32)
+        cell = np.stack([np.floor((_wall_coordinate(p, n) + 0.4) / WINDOW_PERIOD[0]),
+                         np.floor((p[:, 2] - 0.9) / WINDOW_PERIOD[1]), np.round(np.arctan2(n[:, 1], n[:, 0]))],
+                        1).astype(np.int64)
+        on = _mix((cell * _PRIMES).sum(axis=1), np.int64(7)) < 2 * share - 1
+        out[facade] = _window_mask(p, n) & on
+    return out
+
+
 def _stripes(x: np.ndarray, period: float, duty: float) -> np.ndarray:
     """1 where ``x`` lies in the first ``duty`` fraction of each period, else 0."""
     return (np.mod(x / period, 1.0) < duty).astype(np.float32)
@@ -107,14 +132,13 @@ def _pattern(kind: Texture, p: np.ndarray, n: np.ndarray, colour: np.ndarray) ->
     if kind in (Texture.FACADE, Texture.BRICK):
         s = _wall_coordinate(p, n)
         z = p[:, 2]
-        vertical = np.abs(n[:, 2]) < 0.5
         if kind == Texture.BRICK:
             row = np.floor(z / 0.075)
             mortar = np.maximum(_stripes(z, 0.075, 0.15), _stripes(s + 0.125 * (row % 2), 0.25, 0.08))
             wall = colour * (1.0 + 0.15 * k(8.0, 1, 11)) * (1 - 0.3 * mortar[:, None])
         else:
             wall = colour * (1.0 + 0.08 * k(2.0, 2, 12) + 0.06 * k(30.0, 1, 13))
-        window = vertical & (_stripes(s + 0.4, 2.6, 0.5) > 0) & (_stripes(z - 0.9, 3.1, 0.55) > 0) & (z > 1.0)
+        window = _window_mask(p, n)
         glass = np.array([0.12, 0.15, 0.2], dtype=np.float32) * (1.0 + 0.6 * np.clip(k(0.7, 1, 14), 0, 1))
         return np.where(window[:, None], glass, wall)
     if kind == Texture.PAINT:
