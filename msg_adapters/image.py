@@ -1,5 +1,8 @@
 """sensor_msgs/Image <-> numpy, colour conversion to RGB and depth images in metres (REP-118).
 
+Encodings: the named ROS ones (rgb8 ... mono16, Bayer 8/16-bit, yuv422 / yuv422_yuy2) and every OpenCV
+type ``{8U,8S,16U,16S,32S,32F,64F}C{1..4}``; ``to_rgb8`` demosaics Bayer and converts YUV with OpenCV.
+
 Reading honours ``step`` (row padding) and ``is_bigendian`` and returns a read-only view of the message
 buffer where it can (pass ``copy=True`` for a private, writable array). Writing produces little-endian,
 densely packed rows. Single-channel images are (H, W) arrays, others (H, W, C).
@@ -18,6 +21,9 @@ from msg_adapters.header import convert_header
 _NAMED: dict[str, tuple[str, int]] = {
     "rgb8": ("u1", 3), "bgr8": ("u1", 3), "rgba8": ("u1", 4), "bgra8": ("u1", 4), "mono8": ("u1", 1),
     "rgb16": ("u2", 3), "bgr16": ("u2", 3), "rgba16": ("u2", 4), "bgra16": ("u2", 4), "mono16": ("u2", 1),
+    "yuv422": ("u1", 2), "yuv422_yuy2": ("u1", 2),
+    **{f"bayer_{pattern}{bits}": (code, 1) for pattern in ("rggb", "bggr", "gbrg", "grbg")
+       for bits, code in (("8", "u1"), ("16", "u2"))},
 }
 _CV_DEPTHS: dict[str, str] = {"8U": "u1", "8S": "i1", "16U": "u2", "16S": "i2", "32S": "i4", "32F": "f4", "64F": "f8"}
 _CV_PATTERN = re.compile(r"(8U|8S|16U|16S|32S|32F|64F)C([1-4])")
@@ -25,6 +31,12 @@ _RGB_CHANNELS: dict[str, tuple[int, int, int]] = {
     "rgb8": (0, 1, 2), "rgba8": (0, 1, 2), "rgb16": (0, 1, 2), "rgba16": (0, 1, 2),
     "bgr8": (2, 1, 0), "bgra8": (2, 1, 0), "bgr16": (2, 1, 0), "bgra16": (2, 1, 0),
     "mono8": (0, 0, 0), "mono16": (0, 0, 0),
+}
+# encodings OpenCV converts to RGB; its Bayer names count from the second row (ROS RGGB = OpenCV BG)
+_OPENCV_TO_RGB: dict[str, str] = {
+    **{f"bayer_{pattern}{bits}": f"COLOR_Bayer{opencv}2RGB" for pattern, opencv in
+       (("rggb", "BG"), ("bggr", "RG"), ("gbrg", "GR"), ("grbg", "GB")) for bits in ("8", "16")},
+    "yuv422": "COLOR_YUV2RGB_UYVY", "yuv422_yuy2": "COLOR_YUV2RGB_YUY2",
 }
 DEPTH_ENCODINGS: tuple[str, ...] = ("32FC1", "16UC1")
 _MM_PER_M = 1000.0
@@ -103,14 +115,30 @@ def numpy_to_image(array: np.ndarray, encoding: str | None = None, header: Any |
 
 
 def to_rgb8(pixels: np.ndarray, encoding: str) -> np.ndarray:
-    """(H, W, 3) uint8 RGB of pixels in a colour or mono encoding (16-bit values scaled to 8 bits)."""
-    if encoding not in _RGB_CHANNELS:
-        raise ValueError(f"encoding {encoding!r} is not a colour image; expected one of {sorted(_RGB_CHANNELS)}")
+    """(H, W, 3) uint8 RGB of pixels in a colour, mono, Bayer or YUV 4:2:2 encoding (16 bits scaled to 8)."""
+    if encoding not in _RGB_CHANNELS and encoding not in _OPENCV_TO_RGB:
+        raise ValueError(f"encoding {encoding!r} is not a colour image; expected one of "
+                         f"{sorted(_RGB_CHANNELS) + sorted(_OPENCV_TO_RGB)}")
     dtype, channels = check_pixels(pixels, encoding)
-    rgb = pixels.reshape(pixels.shape[0], pixels.shape[1], channels)[..., list(_RGB_CHANNELS[encoding])]
+    if encoding in _OPENCV_TO_RGB:
+        rgb = _opencv_to_rgb(pixels, encoding)
+    else:
+        rgb = pixels.reshape(pixels.shape[0], pixels.shape[1], channels)[..., list(_RGB_CHANNELS[encoding])]
     if dtype.itemsize == 2:
         rgb = ((rgb.astype(np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
     return np.ascontiguousarray(rgb, dtype=np.uint8)
+
+
+def _opencv_to_rgb(pixels: np.ndarray, encoding: str) -> np.ndarray:
+    import cv2  # only these encodings need OpenCV
+
+    if pixels.size == 0:
+        return np.zeros(pixels.shape[:2] + (3,), pixels.dtype)
+    try:
+        return cv2.cvtColor(np.ascontiguousarray(pixels), getattr(cv2, _OPENCV_TO_RGB[encoding]))
+    except cv2.error:
+        raise ValueError(f"OpenCV cannot convert a {pixels.shape[1]}x{pixels.shape[0]} {encoding} image "
+                         "(YUV 4:2:2 needs an even width)") from None
 
 
 def image_to_rgb8(msg: Any) -> np.ndarray:

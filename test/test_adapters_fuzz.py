@@ -29,7 +29,7 @@ from msg_adapters.poses import points_to_pose_array
 
 FUZZ = settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 KNOWN_ENCODINGS = ["rgb8", "bgr8", "rgba8", "bgra8", "mono8", "mono16", "16UC1", "32FC1", "8UC3", "32FC3",
-                   "rgb16", "16SC2", "64FC1"]
+                   "rgb16", "16SC2", "64FC1", "bayer_rggb8", "bayer_gbrg16", "yuv422", "yuv422_yuy2"]
 ENCODINGS = st.one_of(st.sampled_from(KNOWN_ENCODINGS), st.text(max_size=8))
 UINT32 = st.integers(0, 2**32 - 1)
 SMALL = st.integers(0, 9)

@@ -11,7 +11,7 @@ from msg_adapters.image import (depth_to_image, image_to_depth, image_to_numpy, 
                                 metres_to_depth, numpy_to_image, pixel_format, to_rgb8)
 
 ENCODINGS = ["rgb8", "bgr8", "rgba8", "bgra8", "mono8", "mono16", "16UC1", "32FC1", "8UC1", "8UC3", "32FC3",
-             "rgb16", "bgra16", "8SC2", "16SC1", "32SC4", "64FC1"]
+             "rgb16", "bgra16", "8SC2", "16SC1", "32SC4", "64FC1", "bayer_grbg8", "bayer_rggb16", "yuv422"]
 FLAVORS = ["rclpy", "rosbags"]
 RNG = np.random.default_rng(0)
 
@@ -129,6 +129,31 @@ def test_16_bit_colour_is_scaled_to_8_bits() -> None:
     np.testing.assert_array_equal(to_rgb8(mono, "mono16")[..., 1], [[0, 1, 255, 128]])
     bgr = np.array([[[65535, 0, 257]]], np.uint16)
     np.testing.assert_array_equal(to_rgb8(bgr, "bgr16"), [[[1, 0, 255]]])
+
+
+@pytest.mark.parametrize("pattern, offsets", [("rggb", (0, 1, 1, 2)), ("bggr", (2, 1, 1, 0)),
+                                             ("gbrg", (1, 2, 0, 1)), ("grbg", (1, 0, 2, 1))])
+@pytest.mark.parametrize("bits", [8, 16])
+def test_bayer_mosaic_of_a_flat_colour_demosaics_to_that_colour(pattern: str, offsets: tuple, bits: int) -> None:
+    colour = np.array([200, 100, 50])
+    dtype = np.uint8 if bits == 8 else np.uint16
+    scale = 1 if bits == 8 else 257
+    mosaic = np.zeros((8, 10), dtype)
+    for (row, col), channel in zip([(0, 0), (0, 1), (1, 0), (1, 1)], offsets):
+        mosaic[row::2, col::2] = colour[channel] * scale
+    rgb = image_to_rgb8(numpy_to_image(mosaic, f"bayer_{pattern}{bits}"))
+    assert rgb.shape == (8, 10, 3)
+    np.testing.assert_array_equal(rgb[2:-2, 2:-2], np.broadcast_to(colour, (4, 6, 3)))
+
+
+@pytest.mark.parametrize("encoding, luma_channel", [("yuv422", 1), ("yuv422_yuy2", 0)])
+def test_yuv422_grey_converts_to_grey(encoding: str, luma_channel: int) -> None:
+    pixels = np.full((2, 4, 2), 128, np.uint8)
+    pixels[..., luma_channel] = 100
+    rgb = image_to_rgb8(numpy_to_image(pixels, encoding))
+    assert rgb.shape == (2, 4, 3) and np.ptp(rgb) == 0 and abs(int(rgb[0, 0, 0]) - 100) <= 3
+    with pytest.raises(ValueError, match="even width"):
+        to_rgb8(np.zeros((2, 3, 2), np.uint8), encoding)
 
 
 def test_depth_encodings_are_rejected_as_colour() -> None:
