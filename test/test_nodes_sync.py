@@ -37,7 +37,7 @@ def test_images_without_camera_info_are_skipped_with_their_cause_and_bounded():
     for i in range(10):
         assert sync.add("image", i * 100 * MS, f"img{i}", 0.0) == []
     assert sync.drain_skipped() == ["no_camera_info_yet"] * 7
-    assert len(sync._pending) == 3  # nothing grows without bound
+    assert len(sync._pending) == 3 and sync.pending_images == 3  # nothing grows without bound
     sync.add("camera_info", 50 * MS, "info-other-stamp", 0.0)  # camera_info seen, but not for these stamps
     (frame,) = sync.add("camera_info", 900 * MS, "info9", 0.0)
     assert frame.parts["image"] == "img9"

@@ -347,6 +347,7 @@ class PerceptionNode(Node):
 
     def _publish_diagnostics(self) -> None:
         values: dict[str, Any] = dict(self._stats.snapshot())
+        values["frames_waiting_for_partners"] = self._sync.pending_images  # executor thread, like the callbacks
         values["algorithm_status"] = self._algorithm_status
         values["image_topic"] = self._image_topic
         try:

@@ -102,6 +102,11 @@ class StampSync:
         self._pending.clear()
         self._last_emitted_ns = None
 
+    @property
+    def pending_images(self) -> int:
+        """Images still waiting for their partners (neither handed out nor skipped yet)."""
+        return sum(IMAGE in e.parts for e in self._pending)
+
     def drain_skipped(self) -> list[str]:
         """Causes of the images dropped since the last call."""
         out, self.skipped = self.skipped, []
