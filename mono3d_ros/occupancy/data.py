@@ -8,6 +8,7 @@ a cache written by :func:`save_samples`.
 from __future__ import annotations
 
 import hashlib
+import os
 import shlex
 from dataclasses import dataclass
 from pathlib import Path
@@ -111,7 +112,11 @@ def command_line(prog: str, args) -> str:
 
 
 def save_samples(samples: Iterable[MultiViewSample], path: Path) -> None:
-    torch.save([s.__dict__ for s in samples], path)
+    """Write atomically (temporary file, then rename): parallel runs may fill the same cache."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    torch.save([s.__dict__ for s in samples], tmp)
+    tmp.replace(path)
 
 
 def load_samples(path: Path) -> list[MultiViewSample]:

@@ -28,25 +28,28 @@ def render_view_semantics(model: OccupancyNet, state: FieldState, K: torch.Tenso
 
 
 @torch.no_grad()
-def validate(model: OccupancyNet, val: list[Prepared], spec: GridSpec) -> dict:
-    """Voxel metrics (per range, best threshold of :data:`THRESHOLDS`) and 2-D rendered / pseudo-label mIoU."""
+def validate(model: OccupancyNet, val: list[Prepared], spec: GridSpec, thresholds=THRESHOLDS) -> dict:
+    """Voxel metrics (per range, at the best of ``thresholds`` by 51.2 m IoU) and 2-D rendered / pseudo-label mIoU.
+
+    Pass a single threshold for a test set (choosing it there would tune on the test data).
+    """
     model.eval()
     H, W = val[0].images.shape[-2:]
     camera = PinholeCamera(val[0].K[0].double().numpy(), W, H)
     query = GridQuery(spec, camera, model.cfg.attention_window)
-    voxel = {t: VoxelMetrics(spec.voxel_size) for t in THRESHOLDS}
+    voxel = {t: VoxelMetrics(spec.voxel_size) for t in thresholds}
     rendered, pseudo = SemanticMetrics2D(), SemanticMetrics2D()
     for p in val:
         state = model.encode(p.images[:1], p.K_norm0, p.onehot)
         if p.sample.voxels is not None:
-            result = query(model, state, THRESHOLDS[0])
+            result = query(model, state, min(thresholds))
             for t, m in voxel.items():
                 m.update(result.labels_at(t), p.sample.voxels, p.sample.fov)
         sem = render_view_semantics(model, state, p.K[0], p.cam_to_ref[0], H, W)
         rendered.update(sem.numpy(), p.sample.semantic[0])
         pseudo.update(p.pseudo[0].numpy(), p.sample.semantic[0])
     per_t = {t: m.compute() for t, m in voxel.items()}
-    best = max(THRESHOLDS, key=lambda t: np.nan_to_num(per_t[t][51.2]["iou"], nan=-1.0))
+    best = max(thresholds, key=lambda t: np.nan_to_num(per_t[t][51.2]["iou"], nan=-1.0))
     model.train()
     return {"threshold": best, "voxel": per_t[best], "rendered_2d_miou": rendered.compute()["miou"],
             "pseudo_2d_miou": pseudo.compute()["miou"]}
