@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import Any, Sequence
 
 import numpy as np
-from geometry_msgs.msg import Pose, PoseArray
+from geometry_msgs.msg import PoseArray
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
@@ -19,6 +19,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from mono3d_ros.nodes.base import Input, Output, Param, PerceptionNode, run_node
 from mono3d_ros.nodes.contract import Mesh, MocapResult
 from msg_adapters.markers import delete_all_marker, marker_array, sphere_list_marker, triangle_list_marker
+from msg_adapters.poses import points_to_pose_array
 
 
 class MocapNode(PerceptionNode):
@@ -50,7 +51,8 @@ class MocapNode(PerceptionNode):
             markers.append(_mesh_marker(result.scene_region, header, "scene_region", 0))
         if result.contacts is not None and len(result.contacts):
             markers.append(sphere_list_marker(result.contacts, CONTACT_DIAMETER_M, CONTACT_COLOUR, header, "contacts"))
-        messages = {"markers": marker_array(markers), "joints": _pose_array(result.joints, header)}
+        joints = np.concatenate([np.reshape(j, (-1, 3)) for j in result.joints]) if result.joints else np.zeros((0, 3))
+        messages = {"markers": marker_array(markers), "joints": points_to_pose_array(joints, header)}
         if result.scene_mesh is not None:
             messages["scene_mesh"] = _mesh_marker(result.scene_mesh, header, "scene", 0)
         return messages
@@ -64,17 +66,6 @@ BODY_COLOUR = (0.55, 0.75, 1.0, 1.0)
 def _mesh_marker(mesh: Mesh, header: Header, ns: str, marker_id: int) -> Any:
     colors = BODY_COLOUR if mesh.colors is None else mesh.colors
     return triangle_list_marker(mesh.vertices, mesh.faces, colors, header, ns, marker_id)
-
-
-def _pose_array(joints: Sequence[np.ndarray], header: Header) -> PoseArray:
-    """Every joint of every person, in person order, as a position with identity orientation."""
-    msg = PoseArray(header=header)
-    for person in joints:
-        for x, y, z in np.asarray(person, dtype=float).reshape(-1, 3):
-            pose = Pose()
-            pose.position.x, pose.position.y, pose.position.z = float(x), float(y), float(z)
-            msg.poses.append(pose)
-    return msg
 
 
 def main(args: Sequence[str] | None = None) -> None:

@@ -13,13 +13,14 @@ from typing import Any, Sequence
 
 import numpy as np
 from sensor_msgs.msg import PointCloud2
-from std_msgs.msg import Header, MultiArrayDimension, UInt8MultiArray
+from std_msgs.msg import Header, UInt8MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from mono3d_ros.nodes.base import Input, Output, Param, PerceptionNode, run_node
 from mono3d_ros.nodes.contract import OccupancyResult
 from mono3d_ros.labels import SSC_CLASSES, SSC_PALETTE
 from msg_adapters.markers import cube_list_marker, delete_all_marker, marker_array
+from msg_adapters.multiarray import numpy_to_multiarray
 from msg_adapters.pointcloud2 import xyz_to_pointcloud2
 
 
@@ -62,14 +63,8 @@ def class_markers(result: OccupancyResult, header: Header) -> Any:
 def grid_message(result: OccupancyResult) -> UInt8MultiArray:
     """Dense labels, C order, dims ``x``, ``y``, ``z``; each dim label reads ``x min=<m> voxel=<m>`` where
     ``min`` is the centre of the first voxel along that axis in the camera frame."""
-    labels = result.grid
-    msg = UInt8MultiArray()
-    strides = [labels.shape[1] * labels.shape[2], labels.shape[2], 1]
-    msg.layout.dim = [MultiArrayDimension(label=f"{axis} min={origin:.4f} voxel={result.voxel_size:.4f}",
-                                          size=int(size), stride=int(stride * size))
-                      for axis, origin, size, stride in zip("xyz", result.origin, labels.shape, strides)]
-    msg.data = labels.astype(np.uint8, copy=False).tobytes()
-    return msg
+    labels = [f"{axis} min={origin:.4f} voxel={result.voxel_size:.4f}" for axis, origin in zip("xyz", result.origin)]
+    return numpy_to_multiarray(np.asarray(result.grid, np.uint8), labels)
 
 
 def main(args: Sequence[str] | None = None) -> None:

@@ -19,6 +19,7 @@ from msg_adapters.camera_info import camera_info_to_camera
 from msg_adapters.header import stamp_to_ns
 from msg_adapters.image import image_to_depth, image_to_rgb8
 from msg_adapters.pointcloud2 import pointcloud2_to_numpy
+from msg_adapters.poses import pose_array_to_points
 
 DIAGNOSTIC_KEYS = ("algorithm_status", "frames_received", "frames_processed", "frames_published",
                    "frames_dropped", "frames_skipped", "latency_ms_mean", "latency_ms_max")
@@ -108,7 +109,7 @@ def summarize(run: RunResult, out_dir: Path) -> RunSummary:
         shown.append(("voxels, bird's-eye view (occupancy_node)",
                       previews.save_voxel_bev(out_dir / f"{tag}_voxels_bev.png", pointcloud2_to_numpy(voxels))))
     if joints is not None and rgb is not None and info is not None:
-        points = np.array([[p.position.x, p.position.y, p.position.z] for p in joints.poses], np.float64)
+        points = pose_array_to_points(joints)
         shown.append(("body joints over the image (mocap_node)",
                       previews.save_joint_overlay(out_dir / f"{tag}_body.png", rgb, points,
                                                   camera_info_to_camera(info))))
