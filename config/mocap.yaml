@@ -20,7 +20,7 @@ mocap_node:
     min_keypoint_score: 0.3
     scene_mesh: ""                      # PLY with a per-vertex label property, or any trimesh format
     scene_labels: ""                    # per-vertex labels (.npy) when the mesh has none
-    deformable_classes: [sofa, bed, cushion]
+    deformable_classes: [sofa, bed, beanbag]
     body_model: anny                    # anny, or smplx (needs smplx_model_path)
     smplx_model_path: ""
     device: cpu

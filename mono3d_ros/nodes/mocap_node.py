@@ -16,6 +16,7 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
+from mono3d_ros.labels import INDOOR_DEFORMABLE
 from mono3d_ros.nodes.base import Input, Output, Param, PerceptionNode, run_node
 from mono3d_ros.nodes.contract import Mesh, MocapResult
 from msg_adapters.markers import delete_all_marker, marker_array, sphere_list_marker, triangle_list_marker
@@ -29,7 +30,7 @@ class MocapNode(PerceptionNode):
         Param("min_keypoint_score", 0.3, "keypoints below this score are ignored"),
         Param("scene_mesh", "", "scene mesh file (PLY with a per-vertex label property, or any trimesh format)"),
         Param("scene_labels", "", "per-vertex label array (.npy) when the mesh has none"),
-        Param("deformable_classes", ["sofa", "bed", "cushion"], "scene classes that may deform"),
+        Param("deformable_classes", list(INDOOR_DEFORMABLE), "scene classes that may deform"),
         Param("body_model", "anny", "anny, or smplx (needs smplx_model_path)"),
         Param("smplx_model_path", "", "folder with SMPL-X model files"),
         Param("device", "cpu", "cpu, cuda or auto"),
