@@ -164,7 +164,7 @@ def make_many(msgtype: str, flavor: str = "rclpy", **columns: np.ndarray) -> lis
     lengths = {len(column) for column in columns.values()}
     if len(lengths) > 1:
         raise ValueError(f"columns {names} differ in length: {sorted(lengths)}")
-    values = [np.asarray(column).tolist() for column in columns.values()]
+    arrays = [np.asarray(column) for column in columns.values()]
     if flavor == "rclpy":
         fill = _rclpy_column_filler(msgtype, tuple(names))
     elif flavor == "rosbags":
@@ -172,16 +172,20 @@ def make_many(msgtype: str, flavor: str = "rclpy", **columns: np.ndarray) -> lis
     else:
         raise ValueError(f"unknown message flavor {flavor!r}; expected one of {FLAVORS}")
     if fill is not None:
-        return fill(values)
-    return [make(msgtype, flavor, **dict(zip(names, row))) for row in zip(*values)]
+        return fill(arrays)
+    return [make(msgtype, flavor, **dict(zip(names, row))) for row in zip(*(column.tolist() for column in arrays))]
 
 
-_NUMERIC_IDL_TYPES = {"double", "float", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64",
-                      "boolean", "octet"}
+# numbers-only IDL field types -> the numpy type whose .tolist() gives the Python type rclpy stores
+_IDL_PYTHON_TYPES: dict[str, type] = {
+    **dict.fromkeys(("double", "float"), np.float64),
+    **dict.fromkeys(("int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64", "octet"), np.int64),
+    "boolean": np.bool_,
+}
 
 
 @lru_cache(maxsize=None)
-def _rclpy_column_filler(msgtype: str, names: tuple[str, ...]) -> Callable[[list[list]], list[Any]] | None:
+def _rclpy_column_filler(msgtype: str, names: tuple[str, ...]) -> Callable[[list[np.ndarray]], list[Any]] | None:
     """Column-wise builder for a numbers-only rclpy message whose every field is given, else ``None``.
 
     It fills the generated classes' ``_<field>`` slots directly (what their property setters do after
@@ -189,26 +193,28 @@ def _rclpy_column_filler(msgtype: str, names: tuple[str, ...]) -> Callable[[list
     """
     cls = _rclpy_class(msgtype)
     field_types = cls.get_fields_and_field_types()
-    if set(names) != set(field_types) or not set(field_types.values()) <= _NUMERIC_IDL_TYPES:
+    if set(names) != set(field_types) or not set(field_types.values()) <= set(_IDL_PYTHON_TYPES):
         return None
     setters = [getattr(cls, f"_{name}").__set__ for name in names]
+    python_types = [_IDL_PYTHON_TYPES[field_types[name]] for name in names]
     set_check_fields = cls._check_fields.__set__
+    check_fields = cls()._check_fields  # what the constructor would set (ROS_PYTHON_CHECK_FIELDS)
 
-    def fill(values: list[list]) -> list[Any]:
-        messages = [cls.__new__(cls) for _ in range(len(values[0]))]
-        for setter, column in zip(setters, values):
-            deque(map(setter, messages, column), maxlen=0)
-        deque(map(set_check_fields, messages, repeat(False)), maxlen=0)
+    def fill(arrays: list[np.ndarray]) -> list[Any]:
+        messages = [cls.__new__(cls) for _ in range(len(arrays[0]))]
+        for setter, column, python_type in zip(setters, arrays, python_types):
+            deque(map(setter, messages, column.astype(python_type).tolist()), maxlen=0)
+        deque(map(set_check_fields, messages, repeat(check_fields)), maxlen=0)
         return messages
 
-    sample = [[1] for _ in names]
-    return fill if fill(sample)[0] == cls(**{name: 1 for name in names}) else None
+    sample = [np.ones(1) for _ in names]
+    return fill if fill(sample)[0] == cls(**dict(zip(names, (t(1).item() for t in python_types)))) else None
 
 
 @lru_cache(maxsize=None)
-def _rosbags_column_filler(msgtype: str, names: tuple[str, ...]) -> Callable[[list[list]], list[Any]] | None:
+def _rosbags_column_filler(msgtype: str, names: tuple[str, ...]) -> Callable[[list[np.ndarray]], list[Any]] | None:
     """Positional builder for a rosbags message whose fields are all given in declaration order, else ``None``."""
     cls, converters = _rosbags_fields(msgtype)
     if names != tuple(converters):
         return None
-    return lambda values: list(map(cls, *values))
+    return lambda arrays: list(map(cls, *(column.tolist() for column in arrays)))
