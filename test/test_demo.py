@@ -6,7 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from test_nodes_integration import TEST_DIR, _frame
+import signal
+
+from test_nodes_integration import TEST_DIR, Listener, _frame
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.timeout(120)
@@ -52,3 +54,20 @@ def test_demo_missing_sample_bag_is_one_line_and_non_zero(tmp_path, run_mono3d):
     assert result.returncode == 2
     assert result.stderr.strip() == f"mono3d: error: sample bag {tmp_path / 'no_such_bag'} not found " \
                                     "(make it with: mono3d sim sample-bags)"
+
+
+def test_demo_stopped_by_sigterm_leaves_no_process_behind(tmp_path, start_mono3d, bag_factory):
+    bag = bag_factory([m for i in range(100) for m in _frame(i)], name="long")  # 5 s of replay
+    config = tmp_path / "demo.yaml"
+    config.write_text(f"bag: {bag}\nnodes:\n  depth_tta_node:\n    parameters: {{algorithm: none}}\n"
+                      "    remap: {image: /camera/image_raw, camera_info: /camera/camera_info}\n")
+    listener = Listener()
+    try:
+        demo = start_mono3d("demo", "--config", config, "--out", tmp_path / "out")
+        ours = {"depth_tta_node", "mono3d_record"}
+        assert listener.wait_for(lambda: ours <= set(listener.node.get_node_names()), 40), demo.stop()
+        assert demo.stop(signal.SIGTERM) == 130
+        assert "mono3d: interrupted" in demo.stderr and "Traceback" not in demo.stderr
+        assert listener.wait_for(lambda: not ours & set(listener.node.get_node_names()), 20)
+    finally:
+        listener.close()

@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-from mono3d_ros.cli.run import DEFAULT_CONFIG, NodeProcesses, NodeSpec, executable_path, load_config
+from mono3d_ros.cli.run import DEFAULT_CONFIG, NodeProcesses, NodeSpec, die_with_parent, executable_path, load_config
 from mono3d_ros.errors import UserError
 
 DEFAULT_OUT = Path("out/demo")
@@ -107,7 +107,8 @@ def _run_bag(bag: Path, specs: list[NodeSpec], out: Path, duration: float | None
     result = RunResult(bag=bag, nodes=[s.name for s in specs], recording=recording)
     with NodeProcesses(specs, log_dir=out / "logs") as nodes:
         recorder = subprocess.Popen([mono3d, "record", "--regex", f"^/({names})/|^/diagnostics$", "-o",
-                                     str(recording)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                                     str(recording)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                    preexec_fn=die_with_parent)
         try:
             _wait_until_connected(specs, outputs, ready_timeout, nodes, recorder)
             sim_time = any(s.parameters.get("use_sim_time") for s in specs)
@@ -134,7 +135,20 @@ def _run_bag(bag: Path, specs: list[NodeSpec], out: Path, duration: float | None
     return result
 
 
+def _interrupt(*_: object) -> None:
+    raise KeyboardInterrupt
+
+
 def run(args: argparse.Namespace) -> int:
+    """SIGTERM is handled like Ctrl-C: every started process is stopped on the way out."""
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        return _demo(args)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _demo(args: argparse.Namespace) -> int:
     from mono3d_ros.report.demo_report import write_report
 
     config = load_config(args.config)

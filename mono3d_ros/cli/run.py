@@ -125,7 +125,7 @@ def load_config(path: str | Path, only: Sequence[str] = ()) -> RunConfig:
                      duration_s=float(duration) if duration is not None else None)
 
 
-def _die_with_parent() -> None:
+def die_with_parent() -> None:
     """In the child: get SIGTERM if the parent dies (Linux prctl PR_SET_PDEATHSIG); no-op elsewhere."""
     try:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
@@ -150,7 +150,7 @@ class NodeProcesses:
                 out = open(self.log_dir / f"{spec.name}.log", "w")  # noqa: SIM115 (closed with the process)
             self.procs[spec.name] = subprocess.Popen(
                 spec.command(), stdout=out, stderr=subprocess.STDOUT if out else None,
-                start_new_session=True, preexec_fn=_die_with_parent)
+                start_new_session=True, preexec_fn=die_with_parent)
             if out is not None:
                 out.close()  # the child holds its own descriptor
 
