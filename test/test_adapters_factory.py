@@ -56,3 +56,9 @@ def test_errors() -> None:
         make_many("geometry_msgs/msg/Point", x=[1.0], y=[1.0, 2.0])
     with pytest.raises(TypeError, match="no field"):
         make("geometry_msgs/msg/Point", "rosbags", w=1.0)
+
+
+def test_make_many_stores_the_field_types_rclpy_stores() -> None:
+    points = make_many("geometry_msgs/msg/Point", x=np.array([1, 2]), y=np.array([3, 4]), z=np.array([5, 6]))
+    assert all(type(value) is float for p in points for value in (p.x, p.y, p.z))
+    assert points[1] == make("geometry_msgs/msg/Point", x=2.0, y=4.0, z=6.0)
