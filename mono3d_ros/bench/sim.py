@@ -2,11 +2,14 @@
 
 Measures frames/s of the front camera (RGB + GT depth + semantics, shadows on) at 320x96 and 640x192, the
 full rig (4 cameras + 64-beam LiDAR projected into each) at 320x96, and seconds per SSCBench voxel grid.
-The world is built once before timing (its build time is reported separately).
+The world is built once before timing (its build time is reported separately).  On a shared machine the
+wall-clock rate depends on the load, so frames per CPU second of this process (all threads) and the load
+average are reported too.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 from mono3d_ros.bench.report import add_json_argument, emit
@@ -20,12 +23,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_json_argument(parser)
 
 
-def _time_frames(sim, frames: int) -> float:
+def _time_frames(sim, frames: int) -> tuple[float, float]:
+    """(frames per wall-clock second, frames per CPU second of this process, all threads)."""
     sim.frame(0)  # warm-up: embree scene build, caches
-    start = time.perf_counter()
+    wall, cpu = time.perf_counter(), time.process_time()
     for i in range(1, frames + 1):
         sim.frame(i)
-    return frames / (time.perf_counter() - start)
+    return frames / (time.perf_counter() - wall), frames / (time.process_time() - cpu)
+
+
+def _elapsed(sim, frames: int) -> tuple[float, float]:
+    """(wall, CPU) seconds to render frames 0..frames-1."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    for i in range(frames):
+        sim.frame(i)
+    return time.perf_counter() - wall, time.process_time() - cpu
 
 
 def run(args: argparse.Namespace) -> int:
@@ -42,28 +54,28 @@ def run(args: argparse.Namespace) -> int:
         start = time.perf_counter()
         sim = DriveSimulator(preset, n + 1, cams, lidar=lidar)
         build_s = time.perf_counter() - start
-        fps = _time_frames(sim, n)
+        fps, fps_cpu = _time_frames(sim, n)
         key = f"{label.replace('+', '_')}_{w}x{h}"
-        rows.append({"config": f"{label} {w}x{h}", "frames_per_s": fps, "world_build_s": build_s,
-                     "world_faces": sim.world.static.num_faces})
+        rows.append({"config": f"{label} {w}x{h}", "frames_per_s": fps, "frames_per_cpu_s": fps_cpu,
+                     "world_build_s": build_s, "world_faces": sim.world.static.num_faces})
         flat[f"{key}_frames_per_s"] = fps
+        flat[f"{key}_frames_per_cpu_s"] = fps_cpu
         flat[f"{key}_world_build_s"] = build_s
     preset = make_preset(args.preset, condition=args.condition)
     grids = max(1, args.voxel_grids)
     sim = DriveSimulator(preset, grids, ("camera",), lidar=False, voxel_frames=tuple(range(grids)))
     plain = DriveSimulator(preset, grids, ("camera",), lidar=False)
-    start = time.perf_counter()
-    for i in range(grids):
-        sim.frame(i)
-    with_voxels = time.perf_counter() - start
-    start = time.perf_counter()
-    for i in range(grids):
-        plain.frame(i)
-    per_grid = (with_voxels - (time.perf_counter() - start)) / grids
-    rows.append({"config": "voxel grid 256x256x32", "frames_per_s": 1.0 / per_grid, "world_build_s": "",
-                 "world_faces": ""})
+    with_voxels = _elapsed(sim, grids)
+    without = _elapsed(plain, grids)
+    per_grid, per_grid_cpu = ((a - b) / grids for a, b in zip(with_voxels, without))
+    rows.append({"config": "voxel grid 256x256x32", "frames_per_s": 1.0 / per_grid,
+                 "frames_per_cpu_s": 1.0 / per_grid_cpu, "world_build_s": "", "world_faces": ""})
     flat["voxel_grid_s"] = per_grid
-    emit(rows, flat, args.json, title=f"sim bench ({args.preset}/{args.condition}, {n} frames per row; "
-                                      f"voxel row: grids/s = 1 / seconds per grid)")
-    print(f"seconds per voxel grid: {per_grid:.3f}")
+    flat["voxel_grid_cpu_s"] = per_grid_cpu
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    flat["load_average_1min"] = load
+    flat["cpu_count"] = os.cpu_count() or 0
+    emit(rows, flat, args.json, title=f"sim bench ({args.preset}/{args.condition}, {n} frames per row; voxel row: "
+                                      f"grids per second; load average {load:.1f} on {os.cpu_count()} CPUs)")
+    print(f"seconds per voxel grid: {per_grid:.3f} wall, {per_grid_cpu:.3f} CPU")
     return 0
