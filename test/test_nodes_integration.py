@@ -357,3 +357,41 @@ def test_mocap_keypoint_faults_and_stamps_jumping_back(bag_factory, run_mono3d, 
     assert d["algorithm_status"] == "no algorithm loaded" and d["_message"] == "no algorithm loaded"
     assert listener.messages["/mocap_node/markers"] == []  # the placeholder publishes nothing
     assert node.stop() == 0 and "Traceback" not in node.output
+
+
+def _rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    raise AssertionError("no VmRSS")
+
+
+def test_flood_at_full_speed_keeps_memory_and_latency_bounded(bag_factory, run_mono3d, listener, start_node):
+    """400 frames of 320x96 as fast as replay can send them into a 4 Hz algorithm: drops, no backlog."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import Image
+
+    big = PinholeCamera.from_fov(320, 96, 180.0)
+    pixels = np.random.default_rng(0).integers(0, 255, (96, 320, 3), dtype=np.uint8)
+    messages = []
+    for i in range(400):
+        header = make_header(START + i * PERIOD, "camera_optical_frame", "rosbags")
+        messages.append((IMAGE, START + i * PERIOD, numpy_to_image(pixels, "rgb8", header, "rosbags")))
+        messages.append((INFO, START + i * PERIOD + 1, camera_to_camera_info(big, header, "rosbags")))
+    bag = bag_factory(messages)
+    listener.subscribe(DiagnosticArray, "/diagnostics")
+    listener.subscribe(Image, "/depth_tta_node/depth")
+    node = start_node("depth_tta_node", *REMAP, "-p", "algorithm:=test_nodes_plugins:slow_constant_depth")
+    listener.wait_for_publisher("/depth_tta_node/depth")
+    assert listener.wait_for(lambda: listener.diagnostics("depth_tta_node"))  # up and reporting
+    before = _rss_mb(node.proc.pid)
+    replay(run_mono3d, bag, "--rate", "0")
+    assert listener.wait_for(lambda: int(listener.diagnostics("depth_tta_node").get("frames_dropped", 0)) > 0)
+    time.sleep(1.0)
+    diag = listener.diagnostics("depth_tta_node")
+    assert int(diag["frames_processed"]) < 50 and int(diag["frames_dropped"]) > 0, diag
+    assert float(diag["latency_ms_max"]) < 1500, diag
+    assert _rss_mb(node.proc.pid) - before < 50, (before, _rss_mb(node.proc.pid))
+    print(f"flood: {diag['frames_received']} received, {diag['frames_processed']} processed, "
+          f"{diag['frames_dropped']} dropped, rss {before:.0f} -> {_rss_mb(node.proc.pid):.0f} MB")
+    assert node.stop() == 0 and "Traceback" not in node.output
