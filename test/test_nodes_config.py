@@ -130,3 +130,15 @@ def test_launch_file_parses_and_names_existing_executables_and_files():
     inputs = ast.literal_eval(assigned["INPUTS"])
     used = {i.name for cls in NODES.values() for i in cls.INPUTS} | {"image", "camera_info"}
     assert used <= set(inputs)
+
+
+def test_rviz_config_shows_existing_topics():
+    rviz = yaml.safe_load((ROOT / "config" / "mono3d.rviz").read_text())
+    manager = rviz["Visualization Manager"]
+    assert manager["Global Options"]["Fixed Frame"] == "camera_optical_frame"
+    outputs = {f"/{cls.NAME}/{out.name}" for cls in NODES.values() for out in cls.OUTPUTS}
+    topics = [d["Topic"]["Value"] for d in manager["Displays"] if "Topic" in d]
+    assert set(topics) - outputs == {"/camera/image_raw"}
+    assert {"/depth_tta_node/depth", "/occupancy_node/markers", "/mocap_node/markers"} <= set(topics)
+    latched = next(d for d in manager["Displays"] if d.get("Topic", {}).get("Value") == "/mocap_node/scene_mesh")
+    assert latched["Topic"]["Durability Policy"] == "Transient Local"
