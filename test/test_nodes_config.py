@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import ast
 import re
+import sys
 from pathlib import Path
 
 import pytest
@@ -142,3 +143,56 @@ def test_rviz_config_shows_existing_topics():
     assert {"/depth_tta_node/depth", "/occupancy_node/markers", "/mocap_node/markers"} <= set(topics)
     latched = next(d for d in manager["Displays"] if d.get("Topic", {}).get("Value") == "/mocap_node/scene_mesh")
     assert latched["Topic"]["Durability Policy"] == "Transient Local"
+
+
+class _Recorded:
+    """Stand-in for launch / launch_ros classes: keeps its arguments (the real packages are not installable)."""
+
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
+
+
+class _LaunchConfiguration(_Recorded):
+    def perform(self, context):
+        return context[self.args[0]]
+
+
+def _load_launch_file(monkeypatch):
+    import importlib.util
+    import types
+
+    modules = {
+        "ament_index_python": {}, "ament_index_python.packages": {"get_package_share_directory": lambda _: str(ROOT)},
+        "launch": {"LaunchDescription": _Recorded},
+        "launch.actions": {"DeclareLaunchArgument": _Recorded, "OpaqueFunction": _Recorded},
+        "launch.substitutions": {"LaunchConfiguration": _LaunchConfiguration},
+        "launch_ros": {}, "launch_ros.actions": {"Node": type("Node", (_Recorded,), {}),
+                                                 "LifecycleNode": type("LifecycleNode", (_Recorded,), {})},
+    }
+    for name, attrs in modules.items():
+        monkeypatch.setitem(sys.modules, name, types.SimpleNamespace(**attrs))
+    spec = importlib.util.spec_from_file_location("mono3d_launch", ROOT / "launch" / "mono3d.launch.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("overrides, kind", [({}, "Node"), ({"nodes": "mocap_node", "managed": "true",
+                                                             "image": "/front/img"}, "LifecycleNode")])
+def test_launch_file_builds_the_nodes_with_params_files_and_remaps(monkeypatch, overrides, kind):
+    module = _load_launch_file(monkeypatch)
+    description = module.generate_launch_description()
+    entities = description.args[0]
+    context = {e.args[0]: e.kwargs["default_value"] for e in entities if "default_value" in e.kwargs}
+    context.update(overrides)
+    nodes = entities[-1].kwargs["function"](context)
+    expected = overrides.get("nodes", "depth_tta_node,occupancy_node,mocap_node").split(",")
+    assert [n.kwargs["executable"] for n in nodes] == expected and {type(n).__name__ for n in nodes} == {kind}
+    for node in nodes:
+        params_file, extra = node.kwargs["parameters"]
+        assert Path(params_file).is_file() and extra == {"use_sim_time": False}
+        remaps = {source: target.perform(context) for source, target in node.kwargs["remappings"]}
+        assert remaps["image"] == overrides.get("image", "/camera/image_raw")
+        assert ("--managed" in node.kwargs.get("arguments", [])) == (kind == "LifecycleNode")
+    with pytest.raises(RuntimeError, match="unknown node"):
+        entities[-1].kwargs["function"](dict(context, nodes="nope_node"))
