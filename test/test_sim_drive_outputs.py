@@ -88,7 +88,7 @@ def test_sscbench_export_round_trip(cli_export):
     sample = ds[1]
     assert sample.frame == 2 and sample.labels.shape == (256, 256, 32) and sample.labels.dtype == np.uint8
     assert sample.fov.dtype == bool and sample.fov.sum() > sample.visible.sum() > 0
-    assert sample.origin[2] == pytest.approx(-2.0 - (2.12 - 1.65)), "grid follows the 2.12 m camera height"
+    assert sample.origin[2] == pytest.approx(-2.4), "grid lowered by two voxels for the 2.12 m camera"
     assert (sample.labels[:, :, 1] == SSC_ID["road"]).sum() > 100, "the road lies in the grid's second layer"
     assert sample.image.shape == (64, 96, 3) and sample.semantic.shape == (64, 96)
     right = ds.frame(sample.sequence, 2, "image_01")

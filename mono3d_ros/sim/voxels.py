@@ -6,10 +6,11 @@ to the front camera (so it tilts with the camera's pitch) with its origin at the
 puts the grid in the Velodyne frame (KITTI: 1.73 m above the road); we use the camera centre instead, so a
 camera at h = 1.65 m sees the road at grid z = -1.65 (index 1).  Voxel (i, j, k) spans
 ``origin + 0.2 * [i, i+1) x [j, j+1) x [k, k+1)``: 256 x 256 x 32 voxels, 51.2 x 51.2 x 6.4 m, index order
-[x, y, z].  ``origin`` = SSCBench's (0, -25.6, -2) m for the KITTI-like 1.65 m camera (road at index 1);
-for other camera heights h it is (0, -25.6, -2 - (h - 1.65)) so that the grid covers the same volume above
-the road (SSCBench's grid is fixed to its vehicle, not to the sensor height; a Waymo-like 2.12 m camera
-would otherwise put the road below the grid).  :func:`grid_origin` computes it; it is stored with every grid.
+[x, y, z].  ``origin`` = SSCBench's (0, -25.6, -2) m for cameras 1.55-1.75 m above the road (source, ddad: road in
+layer 1); for other heights h its z is -2 - 0.2 * round((h - 1.65) / 0.2), so the grid still covers the
+same volume above the road (SSCBench's grid is fixed to its vehicle; a Waymo-like 2.12 m camera would
+otherwise put the road below the grid): waymo -> (0, -25.6, -2.4).  :func:`grid_origin` computes it and
+every :class:`VoxelGrid` carries it (``origin``): consumers must use it rather than assume -2.
 
 Labels come from the meshes: surfaces are sampled densely (``density`` points per m², majority class per
 voxel) and the interiors of solid objects (buildings, vehicles, tree crowns) are filled.  0 = empty.
@@ -29,13 +30,14 @@ VOXEL_SIZE = 0.2
 GRID_SHAPE = (256, 256, 32)
 SSCBENCH_ORIGIN = np.array([0.0, -25.6, -2.0])
 SSCBENCH_SENSOR_HEIGHT = 1.65  # the camera height at which our grid equals SSCBench's origin exactly
+R_CAM_GRID = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
 
 
 def grid_origin(camera_height: float) -> np.ndarray:
-    """Grid origin in the camera-attached grid frame: SSCBench's (0, -25.6, -2) for a 1.65 m camera, lowered
-    or raised with the camera height so the road always lies 0.35 m above the grid floor (index 1)."""
-    return SSCBENCH_ORIGIN - np.array([0.0, 0.0, camera_height - SSCBENCH_SENSOR_HEIGHT])
-R_CAM_GRID = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
+    """Grid origin in the camera-attached grid frame: SSCBench's (0, -25.6, -2) m, lowered (raised) by whole
+    voxels when the camera is higher (lower) than 1.65 m, so the road stays in layer 1 or 2 for any height."""
+    shift = np.round((camera_height - SSCBENCH_SENSOR_HEIGHT) / VOXEL_SIZE) * VOXEL_SIZE
+    return SSCBENCH_ORIGIN - np.array([0.0, 0.0, shift])
 
 
 @dataclass
