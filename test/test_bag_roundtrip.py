@@ -201,7 +201,8 @@ def test_use_sim_time_node_follows_replayed_clock(bag_factory, sample_messages, 
         node.create_subscription(String, "/status", lambda _: None, 10)  # so replay can wait for us
         executor = SingleThreadedExecutor(context=node.context)
         executor.add_node(node)
-        replay = start_mono3d("replay", bag, "--rate", "0", "--clock", "--topics", "/status", *WAIT)
+        # rclpy's /clock subscription is best effort: pace the messages instead of sending a burst
+        replay = start_mono3d("replay", bag, "--rate", "2", "--clock", "--topics", "/status", *WAIT)
         deadline = time.monotonic() + 60
         while node.get_clock().now().nanoseconds != last_ns and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)

@@ -29,6 +29,9 @@ from mono3d_ros.bag.ros import message_class, ros_node, stop_on_signals
 from mono3d_ros.errors import UserError
 
 _ACK_TIMEOUT_S = 30.0
+# After the publishers see their subscribers, the subscribers may not yet have matched the publishers, and a
+# best-effort subscriber drops samples from a publisher it has not matched; give that side this long too.
+_SETTLE_S = 0.5
 
 
 @dataclass
@@ -112,6 +115,7 @@ def _wait_for_subscribers(publishers: Sequence[Publisher], count: int, timeout_s
                 raise UserError(f"{pub.topic_name} has {pub.get_subscription_count()} of {count} "
                                 f"subscribers after {timeout_s:g} s")
             time.sleep(0.02)
+    stop.wait(_SETTLE_S)
 
 
 def replay(path: str | Path, options: ReplayOptions) -> ReplaySummary:
