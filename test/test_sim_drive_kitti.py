@@ -8,6 +8,7 @@ from mono3d_ros.datasets.kitti import KittiDataset
 from mono3d_ros.errors import UserError
 from mono3d_ros.sim.driving import DriveSimulator
 from mono3d_ros.sim.export_kitti import KittiWriter
+from mono3d_ros.sim.kitti_format import write_depth_png, write_rgb_png
 from mono3d_ros.sim.presets import make_preset
 
 
@@ -67,3 +68,36 @@ def test_loader_errors_are_user_errors(tmp_path, exported):
     sim, root, _ = exported
     with pytest.raises(UserError):
         KittiWriter(sim, root, drive=7)  # drive folder exists already
+
+
+def test_reads_a_real_kitti_raw_layout(tmp_path):
+    """KITTI raw (2011_09_26 calibration values) with depth annotations in a separate tree, no sim extras."""
+    date = tmp_path / "raw" / "2011_09_26"
+    drive = date / "2011_09_26_drive_0001_sync"
+    (drive / "image_02" / "data").mkdir(parents=True)
+    (date / "calib_cam_to_cam.txt").write_text(
+        "calib_time: 09-Jan-2012 13:57:47\ncorner_dist: 9.950000e-02\n"
+        "S_rect_02: 1.242000e+03 3.750000e+02\n"
+        "P_rect_02: 7.215377e+02 0.000000e+00 6.095593e+02 4.485728e+01 0.000000e+00 7.215377e+02 "
+        "1.728540e+02 2.163791e-01 0.000000e+00 0.000000e+00 1.000000e+00 2.745884e-03\n")
+    rng = np.random.default_rng(0)
+    for i in range(2):
+        write_rgb_png(drive / "image_02" / "data" / f"{i:010d}.png", rng.integers(0, 255, (375, 1242, 3), np.uint8))
+    depth_dir = tmp_path / "depth" / "train" / drive.name / "proj_depth" / "groundtruth" / "image_02"
+    depth_dir.mkdir(parents=True)
+    sparse = np.zeros((375, 1242), np.float32)
+    sparse[200, 600] = 12.5
+    write_depth_png(depth_dir / "0000000001.png", sparse)
+
+    ds = KittiDataset(tmp_path / "raw", depth_root=tmp_path / "depth" / "train")
+    assert len(ds) == 2
+    s = ds[1]
+    assert (s.camera.width, s.camera.height) == (1242, 375)
+    assert s.camera.fx == pytest.approx(721.5377) and s.camera.cy == pytest.approx(172.854)
+    assert s.sparse_depth[200, 600] == pytest.approx(12.5) and np.isnan(s.sparse_depth[0, 0])
+    assert np.isfinite(s.sparse_depth).sum() == 1
+    assert s.dense_depth is None and s.semantic is None and s.pose is None
+    # P_rect_02 = K [I | t]: t = K^-1 p4, cam 02 sits at -t, about 6 cm left of cam 00
+    assert s.T_ref_cam[0, 3] == pytest.approx(-(4.485728e+01 - 6.095593e+02 * 2.745884e-03) / 721.5377)
+    assert ds[0].sparse_depth is None
+    assert len(KittiDataset(tmp_path / "raw", depth_root=tmp_path / "depth" / "train", require_depth=True)) == 1
