@@ -17,10 +17,13 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 from mono3d_ros.cli.run import DEFAULT_CONFIG, NodeProcesses, NodeSpec, die_with_parent, executable_path, load_config
 from mono3d_ros.errors import UserError
+
+if TYPE_CHECKING:
+    from mono3d_ros.report.demo_report import RunResult
 
 DEFAULT_OUT = Path("out/demo")
 SETTLE_S = 1.0
@@ -89,7 +92,8 @@ def _wait_until_connected(specs: Sequence[NodeSpec], outputs: Sequence[str], tim
             time.sleep(0.1)
 
 
-def _run_bag(bag: Path, specs: list[NodeSpec], out: Path, duration: float | None, ready_timeout: float):
+def _run_bag(bag: Path, specs: list[NodeSpec], out: Path, duration: float | None,
+             ready_timeout: float) -> "RunResult":
     from mono3d_ros.bag.reader import BagReader
     from mono3d_ros.report.demo_report import RunResult
 
@@ -155,6 +159,8 @@ def _demo(args: argparse.Namespace) -> int:
     runs, notes = plan(config.nodes, config.optional_bags)
     duration = args.duration if args.duration is not None else config.duration_s
     args.out.mkdir(parents=True, exist_ok=True)
+    for old in args.out.glob("*.png"):  # previews of an earlier run must not pass for this one's
+        old.unlink()
     started = time.monotonic()
     results = []
     for bag, specs in runs:
