@@ -67,7 +67,7 @@ def positional_encoding(x: torch.Tensor, num_freqs: int = 6, freq_factor: float 
     freqs = freq_factor * (2.0 ** torch.arange(num_freqs, dtype=x.dtype, device=x.device))
     freqs = freqs.repeat_interleave(2)[:, None]                                      # (2F, 1)
     phase = torch.tensor([0.0, math.pi / 2], dtype=x.dtype, device=x.device).repeat(num_freqs)[:, None]
-    enc = torch.sin(x[..., None, :] * freqs + phase).flatten(-2)                      # (..., 2F D)
+    enc = torch.sin(torch.addcmul(phase, x[..., None, :], freqs)).flatten(-2)          # (..., 2F D)
     return torch.cat([x, enc], dim=-1) if include_input else enc
 
 
