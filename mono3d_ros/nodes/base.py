@@ -35,6 +35,21 @@ frame into a one-slot mailbox; the worker thread decodes, checks (:mod:`inputs`)
 publishes.  A frame replaced in the mailbox before the worker took it is counted as dropped; there is
 never a backlog.  Rates and latency are measured on the steady clock; message stamps come from the input
 headers, so ``use_sim_time`` (rclpy's own parameter) only affects the diagnostics' stamps.
+
+Skipped frames are counted per cause on /diagnostics (``skipped_<cause>``) and each cause is logged once,
+then at most every ``log_throttle_s``; the node never stops on input and processes the next good frame:
+
+- pairing (:mod:`sync`): ``no_camera_info_yet`` / ``no_<input>_yet`` (never received when the image came),
+  ``unpaired_camera_info`` / ``unpaired_<input>`` (nothing with the image's stamp), ``stale`` (a newer
+  frame was complete first), ``stale_stamp`` (stamp not newer than the last frame; a jump far back, as in
+  a bag loop, restarts pairing instead);
+- image (:mod:`inputs`): ``empty_image``, ``image_too_large``, ``encoding`` (unknown or not colour/mono),
+  ``bad_image`` (buffer inconsistent with size/step, undecodable compressed data), ``non_finite_pixels``;
+- camera: ``invalid_camera_info`` (missing, all zeros, NaN), ``size_mismatch`` (image vs CameraInfo);
+- extra inputs: ``<input>_encoding``, ``bad_<input>``, ``<input>_size_mismatch``, ``non_finite_<input>``;
+- by design, not faults: ``no_subscribers`` (``lazy``), ``inactive`` (lifecycle variant not active);
+- failures: ``algorithm_error`` (``process`` raised), ``output_error`` (result the adapters refuse),
+  ``internal_error`` (anything else in the worker).
 """
 from __future__ import annotations
 
