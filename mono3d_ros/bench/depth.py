@@ -30,7 +30,7 @@ from mono3d_ros.errors import UserError
 
 WEIGHTS = Path(__file__).resolve().parent.parent / "weights"
 DEFAULT_DOMAINS = ("ddad,seed=101", "waymo,condition=dusk,seed=102",
-                   "source,focal=260,camera_height=1.2,condition=rain,seed=103")
+                   "source,width=400,height=160,focal=300,camera_height=1.4,condition=rain,seed=103")
 SOURCE_DOMAIN = "source,seed=100"
 
 #: ablation rows (thesis table 6.x order): name -> TTAConfig overrides
