@@ -9,7 +9,7 @@ import torch
 
 from mono3d_ros.camera import PinholeCamera
 from mono3d_ros.errors import UserError
-from mono3d_ros.occupancy.checkpoint import build_model, read_checkpoint, save_checkpoint
+from mono3d_ros.occupancy.checkpoint import build_model, export_checkpoint, read_checkpoint, save_checkpoint
 from mono3d_ros.occupancy.config import PRESETS, OccupancyConfig
 from mono3d_ros.occupancy.data import MultiViewSample
 from mono3d_ros.occupancy.grid import GridQuery, GridSpec, frustum_mask
@@ -146,6 +146,10 @@ def test_checkpoint_roundtrip(tmp_path):
     for a, b in zip(model.state_dict().values(), loaded.state_dict().values()):
         assert torch.equal(a, b)
     assert OccupancyConfig.from_dict(model.cfg.to_dict()) == model.cfg
+    export_checkpoint(path, tmp_path / "release.pt")
+    released, _ = build_model(read_checkpoint(tmp_path / "release.pt"))
+    for a, b in zip(model.state_dict().values(), released.state_dict().values()):
+        assert torch.allclose(a.float(), b.float(), rtol=1e-3, atol=1e-3)
     (tmp_path / "bad.pt").write_bytes(b"not a checkpoint")
     with pytest.raises(UserError):
         read_checkpoint(tmp_path / "bad.pt")

@@ -38,6 +38,19 @@ def save_checkpoint(path: Path, model: OccupancyNet, segmenter: Segmenter | None
     tmp.replace(path)  # never leave a half-written checkpoint behind
 
 
+def export_checkpoint(src: Path, dst: Path) -> None:
+    """A release copy of a training checkpoint: no optimizer state, weights stored as float16 (half the size;
+    :func:`build_model` loads them back as float32)."""
+    ckpt = read_checkpoint(src)
+    ckpt.pop("optimizer", None)
+    for part in ("state", "segmenter"):
+        if ckpt.get(part) is not None:
+            ckpt[part] = {k: (v.half() if v.is_floating_point() else v) for k, v in ckpt[part].items()}
+    dst = Path(dst)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(ckpt, dst)
+
+
 def read_checkpoint(path: Path) -> dict:
     """The raw checkpoint dict, checked for format and version."""
     ckpt = read_torch_file(path, "occupancy checkpoint")
@@ -59,4 +72,4 @@ def build_model(ckpt: dict) -> tuple[OccupancyNet, Segmenter | None]:
     return model, segmenter
 
 
-__all__ = ["save_checkpoint", "read_checkpoint", "build_model", "FORMAT", "VERSION"]
+__all__ = ["save_checkpoint", "export_checkpoint", "read_checkpoint", "build_model", "FORMAT", "VERSION"]

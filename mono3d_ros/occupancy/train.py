@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 from mono3d_ros.errors import UserError
 from mono3d_ros.labels import SSC_INVALID
-from mono3d_ros.occupancy.checkpoint import read_checkpoint, save_checkpoint
+from mono3d_ros.occupancy.checkpoint import export_checkpoint, read_checkpoint, save_checkpoint
 from mono3d_ros.occupancy.config import PRESETS, OccupancyConfig
 from mono3d_ros.occupancy.data import MultiViewSample, cached_samples, command_line
 from mono3d_ros.occupancy.encoder import load_depth_weights
@@ -104,6 +104,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lambda-depth", type=float, default=0.01)
     parser.add_argument("--cache", type=Path, default=None, help="folder caching the rendered drives")
     parser.add_argument("--resume", action="store_true", help="continue from --out if it exists")
+    parser.add_argument("--export", type=Path, default=None,
+                        help="at the end also write a release copy here (no optimizer, float16 weights)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1: shared machine)")
 
@@ -181,4 +183,7 @@ def run(args: argparse.Namespace) -> int:
                         optimizer=opt.state_dict(), epoch=epoch + 1, step=step, metrics=metrics,
                         training_command=command_line("mono3d train occupancy", args))
     print(f"wrote {args.out}")
+    if args.export is not None:
+        export_checkpoint(args.out, args.export)
+        print(f"wrote {args.export}")
     return 0
