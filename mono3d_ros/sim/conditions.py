@@ -27,16 +27,17 @@ CONDITIONS: dict[str, Condition] = {
     "dusk": Condition("dusk", Lighting(
         sun_direction=_v(-0.8, 0.35, 0.12), sun_rgb=_v(0.9, 0.5, 0.25), ambient_rgb=_v(0.15, 0.12, 0.16),
         sky_zenith_rgb=_v(0.12, 0.12, 0.3), sky_horizon_rgb=_v(0.8, 0.42, 0.2), exposure=1.4,
-        noise_sigma=0.006, shot_noise=0.0005, window_glow=_v(0.08, 0.06, 0.03)), headlights=True,
+        noise_sigma=0.006, shot_noise=0.0005, window_glow=_v(0.08, 0.06, 0.03), lamp_glow=0.5), headlights=True,
         street_lights=True),
     "night": Condition("night", Lighting(
         sun_rgb=_v(0.0, 0.0, 0.0), ambient_rgb=_v(0.004, 0.005, 0.008), sky_zenith_rgb=_v(0.003, 0.004, 0.01),
         sky_horizon_rgb=_v(0.02, 0.018, 0.02), shadows=False, exposure=1.8, noise_sigma=0.012,
-        shot_noise=0.003, window_glow=_v(0.3, 0.22, 0.1)), headlights=True, street_lights=True),
+        shot_noise=0.003, window_glow=_v(0.3, 0.22, 0.1), lamp_glow=2.0), headlights=True,
+        street_lights=True),
     "rain": Condition("rain", Lighting(
         sun_rgb=_v(0.15, 0.15, 0.16), ambient_rgb=_v(0.4, 0.42, 0.46), sky_zenith_rgb=_v(0.4, 0.42, 0.45),
         sky_horizon_rgb=_v(0.55, 0.56, 0.58), fog_density=0.012, fog_rgb=_v(0.5, 0.52, 0.55), shadows=False,
-        noise_sigma=0.006), headlights=True, rain=0.08, wet_road=0.35),
+        noise_sigma=0.006, lamp_glow=0.3), headlights=True, rain=0.08, wet_road=0.35),
     "fog": Condition("fog", Lighting(
         sun_rgb=_v(0.2, 0.2, 0.2), ambient_rgb=_v(0.5, 0.5, 0.52), sky_zenith_rgb=_v(0.7, 0.7, 0.72),
         sky_horizon_rgb=_v(0.75, 0.75, 0.76), fog_density=0.045, fog_rgb=_v(0.72, 0.72, 0.74), shadows=False),

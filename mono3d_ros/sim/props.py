@@ -13,6 +13,15 @@ from mono3d_ros.sim.textures import Texture
 _GLASS = (0.05, 0.06, 0.08)
 _TYRE = (0.03, 0.03, 0.03)
 _METAL = (0.35, 0.36, 0.38)
+_HEADLAMP = (0.85, 0.82, 0.7)
+_TAILLAMP = (0.6, 0.03, 0.02)
+
+
+def _lamps(b: MeshBuilder, label: int, length: float, width: float, z: float) -> None:
+    """Head lamps at the front (+x) and tail lamps at the back of a vehicle, glowing at night."""
+    for y in (width / 2 - 0.25, -width / 2 + 0.25):
+        b.add_box((0.04, 0.3, 0.12), pose(length / 2 + 0.01, y, z), label, Texture.LAMP, _HEADLAMP, solid=False)
+        b.add_box((0.04, 0.25, 0.12), pose(-length / 2 - 0.01, y, z), label, Texture.LAMP, _TAILLAMP, solid=False)
 
 
 def _cylinder(radius: float, height: float, sections: int = 10) -> trimesh.Trimesh:
@@ -38,6 +47,7 @@ def car(rng: np.random.Generator, palette: Palette) -> MeshBuilder:
     b.add_box((cabin_l, W * 0.86, H - body_h), cabin, label, Texture.GLASS, _GLASS)
     b.add_box((cabin_l * 0.9, W * 0.8, 0.04), pose(-L * 0.06, 0, H + 0.02), label, Texture.PAINT, paint, solid=False)
     _wheels(b, label, L, W, 0.32, 0.75)
+    _lamps(b, label, L, W, body_h - 0.12)
     return b
 
 
@@ -54,6 +64,7 @@ def truck(rng: np.random.Generator, palette: Palette) -> MeshBuilder:
     b.add_box((L - cab_l - 0.1, W, H - 0.5), pose(-cab_l / 2 - 0.05, 0, 0.5 + (H - 0.5) / 2), label, Texture.METAL,
               palette.pick(rng, cargo))
     _wheels(b, label, L, W, 0.48, 1.1)
+    _lamps(b, label, L, W, 0.9)
     return b
 
 
@@ -129,6 +140,7 @@ def street_lamp(rng: np.random.Generator) -> tuple[MeshBuilder, np.ndarray]:
     h = rng.uniform(6.0, 8.0)
     b.add(_cylinder(0.09, h, 8), SSC_ID["pole"], Texture.METAL, _METAL, pose(0, 0, h / 2))
     b.add_box((0.5, 0.25, 0.15), pose(0, 0.2, h), SSC_ID["pole"], Texture.METAL, (0.2, 0.2, 0.2), solid=False)
+    b.add_box((0.4, 0.18, 0.02), pose(0, 0.2, h - 0.08), SSC_ID["pole"], Texture.LAMP, (0.9, 0.75, 0.45), solid=False)
     return b, np.array([0.0, 0.2, h - 0.15])
 
 

@@ -16,7 +16,7 @@ from trimesh.ray.ray_pyembree import RayMeshIntersector
 
 from mono3d_ros.camera import PinholeCamera
 from mono3d_ros.sim.mesh import SceneMesh
-from mono3d_ros.sim.textures import albedo, lit_windows
+from mono3d_ros.sim.textures import Texture, albedo, lit_windows
 
 
 @dataclass
@@ -135,6 +135,7 @@ class Lighting:
     noise_sigma: float = 0.004  # gaussian read noise (linear units)
     shot_noise: float = 0.0  # photon noise scale: sigma = sqrt(shot_noise * value)
     window_glow: np.ndarray | None = None  # linear RGB emitted by lit windows (night), None: off
+    lamp_glow: float = 0.0  # emission of LAMP-textured faces, in units of their base colour
 
 
 @dataclass
@@ -179,6 +180,9 @@ def shade(scene: RayScene, hits: Hits, lighting: Lighting, lights: tuple[PointLi
     colour = base * light
     if lighting.window_glow is not None:
         colour[lit_windows(hits.textures, p, n)] += lighting.window_glow
+    if lighting.lamp_glow > 0:
+        lamps = hits.textures == Texture.LAMP
+        colour[lamps] += lighting.lamp_glow * hits.colours[lamps]
     return colour
 
 

@@ -32,6 +32,7 @@ class Texture(IntEnum):
     SKIN = 14
     RUBBER = 15
     WOOD = 16
+    LAMP = 17  # light sources (vehicle lamps, street-lamp heads): their colour glows at night
 
 
 _DRY_GRASS = np.array([0.36, 0.32, 0.16], dtype=np.float32)
