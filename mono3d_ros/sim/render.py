@@ -4,8 +4,9 @@ Generic, shared by the driving and indoor worlds (sim-indoor: build a :class:`Ra
 :class:`~mono3d_ros.sim.mesh.SceneMesh` and call :func:`render_view`).  Rays go through pixel centres
 (:class:`~mono3d_ros.camera.PinholeCamera` convention); embree (trimesh's ``ray_pyembree``) finds the
 first triangle for all pixels at once, the hit distance is the exact ray/plane distance of that triangle.
-Shading is Lambertian: albedo x (ambient + sun x cos x shadow + point lights), a sky gradient where no
-triangle is hit, exponential fog, sensor noise, then sRGB gamma.
+Shading is Lambertian: albedo x (ambient + sun x cos x shadow + point/spot lights) plus emission (lit
+windows, LAMP faces) at night, a sky gradient where no triangle is hit, exponential fog, sensor noise
+(read + shot), then sRGB gamma.
 """
 from __future__ import annotations
 
