@@ -57,6 +57,9 @@ class ArapRegion:
         self.L_fc = L[f][:, c]
         self.solve_ff = factorized(L[f][:, f].tocsc()) if len(f) else None
         self.edges = self.rest[self.W.row] - self.rest[self.W.col]  # p_i - p_j per directed edge
+        # sums over the directed edges leaving each vertex, as one sparse product
+        n_edges = len(self.W.row)
+        self.gather = sp.csr_matrix((np.ones(n_edges), (self.W.row, np.arange(n_edges))), shape=(len(self.rest), n_edges))
 
     def solve(self, positions: np.ndarray, iterations: int = 10) -> np.ndarray:
         """Deformed copy of the full mesh ``positions`` (N, 3): the constrained vertices of the region are read
@@ -68,12 +71,9 @@ class ArapRegion:
         w, i, j = self.W.data, self.W.row, self.W.col
         for _ in range(iterations):
             moved = p[i] - p[j]
-            cov = np.zeros((len(p), 3, 3))
-            np.add.at(cov, i, w[:, None, None] * np.einsum("ea,eb->eab", self.edges, moved))
-            R = _best_rotations(cov)
-            rhs_edges = 0.5 * w[:, None] * np.einsum("eab,eb->ea", R[i] + R[j], self.edges)
-            b = np.zeros_like(p)
-            np.add.at(b, i, rhs_edges)
+            cov = self.gather @ (w[:, None, None] * np.einsum("ea,eb->eab", self.edges, moved)).reshape(-1, 9)
+            R = _best_rotations(cov.reshape(-1, 3, 3))
+            b = self.gather @ (0.5 * w[:, None] * np.einsum("eab,eb->ea", R[i] + R[j], self.edges))
             b_f = b[self.f] - self.L_fc @ p[self.c]
             p[self.f] = np.column_stack([self.solve_ff(b_f[:, k]) for k in range(3)])
         out[self.ids] = p

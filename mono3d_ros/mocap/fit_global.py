@@ -5,7 +5,7 @@ weights; E_obs and E_un under GMoF_unscaled (rho 5 cm), E_J GMoF (rho 100 px, sc
 from stage 1.  A translation-only Adam pre-stage runs when there are seen contacts or the translation jumped
 more than 0.35 m from the previous frame (as the code), with the 2-D term added so the body cannot slide off its
 keypoints.  Iterations: the code runs 100 + 100 Adam steps (lr 0.1 and 1e-3); we run fewer steps at a larger
-main learning rate (defaults 30 + 40, lr 0.05 and 0.01, halved every 20 steps), which ``mono3d bench mocap``
+main learning rate (defaults 20 + 30, lr 0.05 and 0.01, halved every 15 steps), which ``mono3d bench mocap``
 shows converged (it reports the stage-2 energy after the default and after 3x the iterations).
 """
 from __future__ import annotations
@@ -17,7 +17,7 @@ import torch
 
 from mono3d_ros.body import BodyModel, BodyParams
 from mono3d_ros.mocap import losses
-from mono3d_ros.mocap.scene import SceneMesh
+from mono3d_ros.mocap.scene import SceneMesh, local_scene
 
 
 @dataclass
@@ -31,13 +31,14 @@ class Stage2Config:
     rho_px: float = 100.0
     rho_contact: float = 0.05
     min_score: float = 0.3
-    transl_iters: int = 30
+    transl_iters: int = 20
     transl_lr: float = 0.05
     transl_temporal: float = 0.1
     jump_m: float = 0.35
-    iters: int = 40
+    iters: int = 30
     lr: float = 0.01
-    lr_halve_every: int = 20
+    lr_halve_every: int = 15
+    local_margin_m: float = 0.5  # scene vertices farther than this from the body's box are not queried
 
     def weights(self) -> dict[str, float]:
         return {"2d": self.w_2d, "seen": self.w_seen, "unseen": self.w_unseen, "transl": self.w_transl,
@@ -61,19 +62,27 @@ class SceneObjective:
     """E_2 for one person and frame; stage 3 adds its penetration term on top (``extra_ids`` vertices)."""
 
     def __init__(self, body: BodyModel, config: Stage2Config, keypoints: np.ndarray, layout: str, K: torch.Tensor,
-                 contacts: Contacts, scene: SceneMesh, previous: BodyParams | None) -> None:
+                 contacts: Contacts, scene: SceneMesh, init: BodyParams, previous: BodyParams | None) -> None:
         self.body, self.c, self.layout, self.K = body, config, layout, K
         self.target = torch.as_tensor(keypoints, dtype=torch.float32)
         self.contacts = contacts
         self.ids = torch.as_tensor(contacts.all_ids, dtype=torch.int64)
         self.n_seen = len(contacts.seen_ids)
         self.hits = torch.as_tensor(contacts.seen_points, dtype=torch.float32)
-        self.set_scene(scene)
         self.previous = previous
+        with torch.no_grad():
+            self._near = body(init, vertex_ids=torch.arange(0, body.num_vertices, 8)).vertices[0].numpy()
+        self.set_scene(scene)
 
-    def set_scene(self, scene: SceneMesh) -> None:
+    def set_scene(self, scene: SceneMesh, near: np.ndarray | None = None) -> None:
+        """Use ``scene``, cropped around the body points ``near`` (default: the current contact estimate)."""
         self.scene = scene
-        self.scene_vertices = torch.as_tensor(scene.vertices, dtype=torch.float32)
+        if near is None:
+            near = self._near
+        self._near = near
+        self.local = local_scene(scene, near, self.c.local_margin_m)
+        self.scene_vertices = torch.as_tensor(self.local.vertices, dtype=torch.float32)
+        self.scene_normals = torch.as_tensor(self.local.normals, dtype=torch.float32)
 
     def terms(self, params: BodyParams, extra_ids: torch.Tensor | None = None) -> tuple[dict, torch.Tensor]:
         """Named energy terms (scalars, unweighted) and the ``extra_ids`` vertices (B=1, N, 3)."""
@@ -85,7 +94,7 @@ class SceneObjective:
         t = {
             "2d": losses.reprojection(out.keypoints(self.layout), self.target, self.K, c.rho_px, c.min_score)[0],
             "seen": losses.seen_contact(contact[: self.n_seen], self.hits, c.rho_contact),
-            "unseen": losses.unseen_contact(contact[self.n_seen:], self.scene.tree, self.scene_vertices, c.rho_contact),
+            "unseen": losses.unseen_contact(contact[self.n_seen:], self.local, self.scene_vertices, c.rho_contact),
         }
         if self.previous is not None:
             dt, dr, dp = losses.temporal(params, self.previous)
@@ -130,7 +139,7 @@ class GlobalFitter:
             scene: SceneMesh, previous: BodyParams | None = None) -> Stage2Result:
         c = self.config
         params = init.detach()
-        objective = SceneObjective(self.body, c, keypoints, layout, K, contacts, scene, previous)
+        objective = SceneObjective(self.body, c, keypoints, layout, K, contacts, scene, params, previous)
         trace: list[float] = []
         jumped = previous is not None and float((params.transl - previous.transl).norm()) > c.jump_m
         if len(contacts.seen_ids) or jumped:

@@ -12,7 +12,9 @@ iterations, from the undeformed scene) moves the region, every other vertex stat
 step, so the returned scene matches the returned body.  Pose update: Adam on the
 full objective E_2 + w_pen E_pen against the current deformed scene; *every* term (temporal and penetration
 included) is in the optimised sum, unlike the released code, whose split statement drops them.
-Collision tests use every ``body_stride``-th body vertex (plus the contacts) to keep a step cheap.
+Collision tests use every ``body_stride``-th body vertex (plus the contacts) and the scene vertices near the body
+(:func:`~mono3d_ros.mocap.scene.local_scene`) to keep a step cheap.  20 steps (the code: 30) with deformations at
+steps 0 and 10 and after the last.
 """
 from __future__ import annotations
 
@@ -25,13 +27,13 @@ from mono3d_ros.body import BodyModel, BodyParams
 from mono3d_ros.mocap import losses
 from mono3d_ros.mocap.deform import ArapRegion
 from mono3d_ros.mocap.fit_global import Contacts, SceneObjective, Stage2Config, _adam
-from mono3d_ros.mocap.scene import SceneMesh, behind_surface
+from mono3d_ros.mocap.scene import LocalScene, SceneMesh, behind_surface
 
 
 @dataclass
 class Stage3Config(Stage2Config):
     w_pen: float = 10.0
-    iters: int = 30
+    iters: int = 20
     lr: float = 0.003
     lr_halve_every: int = 15
     deform_every: int = 10
@@ -63,11 +65,11 @@ class Stage3Result:
     energy_trace: list[float]
 
 
-def control_vertices(scene: SceneMesh, body_points: np.ndarray, body_normals: np.ndarray, region: np.ndarray,
+def control_vertices(local: LocalScene, body_points: np.ndarray, body_normals: np.ndarray, region: np.ndarray,
                      contact_nearest: np.ndarray | None, opposed: float = -0.8) -> tuple[np.ndarray, np.ndarray]:
-    """Control vertex ids and targets from body points/normals against the (undeformed) ``scene``."""
-    _, nearest = scene.tree.query(body_points)
-    s, n = scene.vertices[nearest], scene.normals[nearest]
+    """Control vertex ids (global) and targets from body points/normals against the (undeformed) scene."""
+    _, i = local.nearest(body_points)
+    s, n, nearest = local.vertices[i], local.normals[i], local.ids[i]
     ok = behind_surface(body_points, s, n) & (np.einsum("ij,ij->i", body_normals, n) < opposed)
     ok &= np.isin(nearest, region)
     if contact_nearest is not None:
@@ -78,9 +80,11 @@ def control_vertices(scene: SceneMesh, body_points: np.ndarray, body_normals: np
     return ids, targets / np.bincount(inverse, minlength=len(ids))[:, None]
 
 
-def movable_region(scene: SceneMesh, body_points: np.ndarray, rings: int, seed_max_m: float) -> np.ndarray:
-    dist, nearest = scene.tree.query(body_points)
-    seeds = np.unique(nearest[dist < seed_max_m])
+def movable_region(scene: SceneMesh, local: LocalScene, body_points: np.ndarray, rings: int, seed_max_m: float
+                   ) -> np.ndarray:
+    """Deformable scene vertices within ``rings`` rings of the nearest vertices (closer than ``seed_max_m``)."""
+    dist, i = local.nearest(body_points)
+    seeds = np.unique(local.ids[i[dist < seed_max_m]])
     if len(seeds) == 0:
         return np.zeros(0, np.int64)
     return np.flatnonzero(scene.rings(seeds, rings) & scene.is_deformable)
@@ -103,7 +107,8 @@ class JointFitter:
         self.config = config or Stage3Config()
         self.subset = torch.arange(0, body.num_vertices, self.config.body_stride)
 
-    def _deformation(self, scene: SceneMesh, params: BodyParams, contacts: Contacts, step: int) -> Deformation:
+    def _deformation(self, scene: SceneMesh, local: LocalScene, params: BodyParams, contacts: Contacts, step: int
+                     ) -> Deformation:
         c = self.config
         if not c.deform:
             return Deformation(scene, np.zeros(0, np.int64), np.zeros(0, np.int64))
@@ -111,11 +116,14 @@ class JointFitter:
             out = self.body(params)
             normals = self.body.vertex_normals(out.vertices)[0].numpy().astype(np.float64)
         points = out.vertices[0].numpy().astype(np.float64)
-        region = movable_region(scene, points, c.rings, c.seed_max_m)
+        sub = self.subset.numpy()
+        region = movable_region(scene, local, points[sub], c.rings, c.seed_max_m)
         contact_nearest = None
         if step < c.contact_only_steps:
-            contact_nearest = scene.tree.query(points[contacts.all_ids])[1] if len(contacts.all_ids) else np.zeros(0)
-        controls, targets = control_vertices(scene, points, normals, region, contact_nearest, c.opposed_normals)
+            contact_nearest = local.ids[local.nearest(points[contacts.all_ids])[1]] if len(contacts.all_ids) \
+                else np.zeros(0, np.int64)
+        controls, targets = control_vertices(local, points[sub], normals[sub], region, contact_nearest,
+                                             c.opposed_normals)
         if len(controls) < c.min_controls or len(region) <= len(controls):
             return Deformation(scene, region, np.zeros(0, np.int64))
         return Deformation(deform(scene, region, controls, targets, c.arap_iters), region, controls)
@@ -124,24 +132,24 @@ class JointFitter:
             scene: SceneMesh, previous: BodyParams | None = None) -> Stage3Result:
         c = self.config
         params = init.detach()
-        objective = SceneObjective(self.body, c, keypoints, layout, K, contacts, scene, previous)
+        objective = SceneObjective(self.body, c, keypoints, layout, K, contacts, scene, params, previous)
         deformation = Deformation(scene, np.zeros(0, np.int64), np.zeros(0, np.int64))
         trace: list[float] = []
 
         def energy() -> torch.Tensor:
             t, body_points = objective.terms(params, self.subset)
-            current = deformation.scene
-            pen, _ = losses.penetration(body_points[0], current.tree, objective.scene_vertices,
-                                        torch.as_tensor(current.normals, dtype=torch.float32), c.rho_contact)
+            pen, _ = losses.penetration(body_points[0], objective.local, objective.scene_vertices,
+                                        objective.scene_normals, c.rho_contact)
             t["pen"] = pen
             return objective.weighted(t)
 
+        undeformed = objective.local
         for start in range(0, c.iters, c.deform_every):
-            deformation = self._deformation(scene, params, contacts, start)
+            deformation = self._deformation(scene, undeformed, params, contacts, start)
             objective.set_scene(deformation.scene)
             _adam([params.transl, params.global_orient, params.body_pose], c.lr * 0.5 ** (start // c.lr_halve_every),
                   min(c.deform_every, c.iters - start), c.lr_halve_every, energy, trace)
-        deformation = self._deformation(scene, params, contacts, c.iters)  # the scene for the final body
+        deformation = self._deformation(scene, undeformed, params, contacts, c.iters)  # for the final body
         objective.set_scene(deformation.scene)
         with torch.no_grad():
             terms = {k: float(v) for k, v in objective.terms(params)[0].items()}

@@ -7,6 +7,7 @@ import torch
 
 from mono3d_ros.mocap.projection import project
 from mono3d_ros.mocap.robust import gmof, gmof_unscaled
+from mono3d_ros.mocap.scene import LocalScene
 
 
 def reprojection(keypoints_3d: torch.Tensor, target: torch.Tensor, K: torch.Tensor, rho: float = 100.0,
@@ -42,27 +43,26 @@ def seen_contact(vertices: torch.Tensor, hits: torch.Tensor, rho: float = 0.05) 
     return gmof_unscaled(vertices - hits, rho).mean()
 
 
-def nearest_distance(points: torch.Tensor, tree, targets: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
-    """Distances (N,) from points (N, 3) to their nearest ``targets`` vertex (indices from a cKDTree over them;
-    the index search carries no gradient, the distance does)."""
-    _, idx = tree.query(points.detach().numpy().astype(np.float64))
-    idx = np.asarray(idx, dtype=np.int64)
+def nearest_distance(points: torch.Tensor, local: LocalScene, targets: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
+    """Distances (N,) from points (N, 3) to their nearest vertex of ``local`` (``targets``: its vertices as a
+    tensor); the index search carries no gradient, the distance does."""
+    _, idx = local.nearest(points.detach().numpy().astype(np.float64))
     return (points - targets[idx]).norm(dim=-1), idx
 
 
-def unseen_contact(vertices: torch.Tensor, tree, targets: torch.Tensor, rho: float = 0.05) -> torch.Tensor:
+def unseen_contact(vertices: torch.Tensor, local: LocalScene, targets: torch.Tensor, rho: float = 0.05) -> torch.Tensor:
     """E_un: Chamfer of the contact vertices without hits (N, 3) to the scene vertices, under GMoF_unscaled."""
     if len(vertices) == 0:
         return vertices.new_zeros(())
-    d, _ = nearest_distance(vertices, tree, targets)
+    d, _ = nearest_distance(vertices, local, targets)
     return gmof_unscaled(d, rho).mean()
 
 
-def penetration(vertices: torch.Tensor, tree, targets: torch.Tensor, target_normals: torch.Tensor,
+def penetration(vertices: torch.Tensor, local: LocalScene, targets: torch.Tensor, target_normals: torch.Tensor,
                 rho: float = 0.05) -> tuple[torch.Tensor, int]:
     """E_pen: body vertices behind the (current, deformed) scene surface by MoCapDeform's normal test
     ((s - v) . n_s > 0 for the nearest scene vertex s) pulled to s under GMoF_unscaled; also the count."""
-    d, idx = nearest_distance(vertices, tree, targets)
+    d, idx = nearest_distance(vertices, local, targets)
     inside = ((targets[idx] - vertices) * target_normals[idx]).sum(-1) > 0
     if not bool(inside.any()):
         return vertices.new_zeros(()), 0

@@ -72,10 +72,17 @@ class MoCapPipeline:
         self.stage3 = JointFitter(self.body, c.stage3)
         self.contacts = contacts or PartPriorContacts()
         self.K = intrinsics(camera)
-        self.previous: dict[int, BodyParams] = {}
+        self.previous: dict[int, BodyParams] = {}  # last frame's final fit: warm start and temporal terms
+        self.warm: dict[int, BodyParams] = {}  # a stage-1 warm start without temporal terms (see warm_start)
 
     def reset(self) -> None:
         self.previous.clear()
+        self.warm.clear()
+
+    def warm_start(self, person: int, params: BodyParams) -> None:
+        """Start person ``person``'s next stage 1 from ``params`` (e.g. a fit shared by several runs), with no
+        temporal term towards it."""
+        self.warm[person] = params.detach()
 
     def _contacts(self, params: BodyParams, mask: np.ndarray | None, up: np.ndarray) -> Contacts:
         c = self.config
@@ -100,7 +107,7 @@ class MoCapPipeline:
         for p, kp in enumerate(np.asarray(keypoints, dtype=np.float64)):
             prev = self.previous.get(p)
             t = time.perf_counter()
-            fit = self.stage1.fit_person(kp, c.layout, self.camera, prev)
+            fit = self.stage1.fit_person(kp, c.layout, self.camera, self.warm.pop(p, prev))
             seconds["stage1"] += time.perf_counter() - t
             stages = {"stage1": fit.params}
             params, contacts = fit.params, None

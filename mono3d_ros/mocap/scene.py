@@ -81,3 +81,28 @@ class SceneMesh:
 def behind_surface(points: np.ndarray, surface_points: np.ndarray, surface_normals: np.ndarray) -> np.ndarray:
     """Normal test of MoCapDeform: a point is behind (inside) the surface when (s - p) . n_s > 0."""
     return np.einsum("ij,ij->i", surface_points - points, surface_normals) > 0
+
+
+@dataclass
+class LocalScene:
+    """The scene vertices near a body (global ``ids``), with their own small KD-tree: nearest-vertex queries of
+    the optimisation steps stay cheap whatever the size of the room."""
+
+    ids: np.ndarray
+    vertices: np.ndarray
+    normals: np.ndarray
+    tree: cKDTree
+
+    def nearest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(distances, local indices) of the nearest local vertex of each point."""
+        d, i = self.tree.query(points)
+        return d, np.asarray(i, dtype=np.int64)
+
+
+def local_scene(scene: SceneMesh, points: np.ndarray, margin: float = 0.5) -> LocalScene:
+    """Scene vertices inside the box of ``points`` grown by ``margin`` metres (the whole scene if none is)."""
+    lo, hi = points.min(0) - margin, points.max(0) + margin
+    ids = np.flatnonzero(np.all((scene.vertices >= lo) & (scene.vertices <= hi), axis=1))
+    if len(ids) == 0:
+        ids = np.arange(len(scene.vertices))
+    return LocalScene(ids, scene.vertices[ids], scene.normals[ids], cKDTree(scene.vertices[ids]))
