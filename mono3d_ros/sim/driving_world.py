@@ -177,6 +177,8 @@ def _sidewalk_furniture(b: MeshBuilder, road: Road, side: int, rng: np.random.Ge
         _place(b, props.person(rng, palette), road, s, side * rng.uniform(6.2, 8.2), rng.uniform(-np.pi, np.pi), KERB)
     for s in per_m(1.5 * density):
         _place(b, props.bicycle(rng, palette), road, s, side * 8.1, rng.uniform(-0.2, 0.2), KERB)
+    for s in per_m(0.5 * density):
+        _place(b, props.motorcycle(rng, palette), road, s, side * 5.95, rng.uniform(-0.3, 0.3), KERB)
     for s in per_m(3.0):
         _place(b, props.other_object(rng), road, s, side * rng.uniform(7.8, 8.2), rng.uniform(-0.2, 0.2), KERB)
     return lights
@@ -201,7 +203,8 @@ def _moving_agents(road: Road, rng: np.random.Generator, palette: Palette, densi
     oncoming = rng.poisson(max(1.0, 1.5 * density * (road.length + 12.0 * duration) / 100.0))
     for _ in range(oncoming):
         speed = -rng.uniform(7.0, 14.0)
-        model = props.truck(rng, palette) if rng.random() < 0.1 else props.car(rng, palette)
+        kind = rng.random()
+        model = (props.truck if kind < 0.1 else props.bus if kind < 0.16 else props.car)(rng, palette)
         agents.append(Agent(model, rng.uniform(0, road.length - speed * duration), LANE_WIDTH / 2, speed))
     gap = ego_s0 + rng.uniform(15.0, 30.0)
     for _ in range(rng.poisson(1.0 * density)):

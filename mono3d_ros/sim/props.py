@@ -68,6 +68,32 @@ def truck(rng: np.random.Generator, palette: Palette) -> MeshBuilder:
     return b
 
 
+def bus(rng: np.random.Generator, palette: Palette) -> MeshBuilder:
+    """A city bus 11-13 m long (other-vehicle): body, a band of windows, lamps."""
+    L, W, H = rng.uniform(11.0, 13.0), 2.55, 3.1
+    label = SSC_ID["other-vehicle"]
+    b = MeshBuilder()
+    colour = palette.pick(rng, ((0.7, 0.1, 0.05), (0.9, 0.75, 0.1), (0.1, 0.3, 0.6), (0.8, 0.8, 0.8)))
+    b.add_box((L, W, H - 0.35), pose(0, 0, 0.35 + (H - 0.35) / 2), label, Texture.PAINT, colour)
+    b.add_box((L * 0.96, W + 0.02, 1.0), pose(0, 0, 2.1), label, Texture.GLASS, _GLASS, solid=False)
+    _wheels(b, label, L, W, 0.5, 2.6)
+    _lamps(b, label, L, W, 0.7)
+    return b
+
+
+def motorcycle(rng: np.random.Generator, palette: Palette) -> MeshBuilder:
+    """A parked motorcycle about 2.1 m long."""
+    label = SSC_ID["motorcycle"]
+    b = MeshBuilder()
+    wheel = _cylinder(0.31, 0.12, 14)
+    for x in (0.72, -0.72):
+        b.add(wheel, label, Texture.RUBBER, _TYRE, pose(x, 0, 0.31, roll=np.pi / 2))
+    b.add_box((1.0, 0.32, 0.35), pose(0.0, 0, 0.6), label, Texture.PAINT, palette.pick(rng, palette.car_paints))
+    b.add_box((0.7, 0.28, 0.12), pose(-0.35, 0, 0.85), label, Texture.FABRIC, (0.05, 0.05, 0.05), solid=False)
+    b.add_box((0.06, 0.7, 0.05), pose(0.6, 0, 1.05), label, Texture.METAL, _METAL, solid=False)
+    return b
+
+
 def bicycle(rng: np.random.Generator, palette: Palette) -> MeshBuilder:
     """A parked bicycle about 1.75 m long."""
     label = SSC_ID["bicycle"]
