@@ -29,8 +29,10 @@ from mono3d_ros.bag.writer import BagWriter, typestore
 from mono3d_ros.errors import UserError
 
 _REDISCOVER_S = 0.5   # how often --all / --regex look for new topics
-_DRAIN_QUIET_S = 0.05  # on stop: keep taking already delivered messages until none came for this long ...
-_DRAIN_MAX_S = 1.0     # ... but no longer than this
+# On stop, keep taking messages DDS already holds for us until none came for _DRAIN_QUIET_S; a recorder that
+# fell behind (CPU starved) may hold hundreds.  _DRAIN_MAX_S only ends it if publishers keep sending.
+_DRAIN_QUIET_S = 0.05
+_DRAIN_MAX_S = 30.0
 
 
 @dataclass
@@ -231,7 +233,9 @@ def _spin(executor: SingleThreadedExecutor, node: Node, recording: _Recording, o
 
 
 def _drain(executor: SingleThreadedExecutor, summary: RecordSummary) -> None:
-    """Take the messages DDS already delivered, so a stop right after the publisher finished loses none."""
+    """Take the messages DDS already delivered, so a stop right after the publisher finished loses none.
+
+    These are acknowledged to a reliable publisher already, so leaving them would lose them silently."""
     deadline = time.monotonic() + _DRAIN_MAX_S
     quiet_since = time.monotonic()
     seen = sum(summary.received.values())

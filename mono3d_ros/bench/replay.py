@@ -151,6 +151,7 @@ class Recording:
     publish_s: float = 0.0
     late_ticks: int = 0
     peak_backlog: int = 0
+    all_acked: bool = False  # the recorder acknowledged every message before it was stopped
     recorder_output: str = ""
 
 
@@ -182,8 +183,7 @@ def measure_recording(out: Path, hz: float, seconds: float, width: int, height: 
                     publishers[topic].publish(data)
                     result.published[topic] += 1
             result.publish_s = time.monotonic() - start
-            for pub in publishers.values():
-                pub.wait_for_all_acked(Duration(seconds=60))
+            result.all_acked = all([pub.wait_for_all_acked(Duration(seconds=60)) for pub in publishers.values()])
         finally:
             if recorder.poll() is None:
                 recorder.send_signal(signal.SIGINT)
@@ -236,6 +236,7 @@ def run(args: argparse.Namespace) -> int:
         "record_received": sum(recording.received.values()),
         "record_written": sum(recording.written.values()),
         "record_writer_peak_backlog_msgs": recording.peak_backlog,
+        "record_all_acked_before_stop": recording.all_acked,
     }
     flat["record_complete"] = flat["record_published"] == flat["record_received"] == flat["record_written"]
     rows = [{"measure": k, "value": v} for k, v in flat.items()]
