@@ -4,7 +4,8 @@ Pose prior (what we can justify without a learned prior): a zero-mean diagonal G
 one standard deviation per joint from the typical range of motion (hips/shoulders ~1 rad, spine segments 0.25 rad,
 collars 0.15 rad), with elbows and knees treated as hinges: their flexion angle (rotation about the anatomical
 flexion axis) is loose (1.2 rad), their off-axis rotation tight (0.15-0.2 rad), and the flexion angle has hard-ish
-joint limits [-0.05, 2.6] rad (quadratic penalty outside).  Flexion axes come from the model's rest skeleton:
+joint limits [-0.05, 2.6] rad (quadratic penalty outside); hips and spine have range limits on their flexion
+component too (``COMPONENT_LIMITS``).  Flexion axes come from the model's rest skeleton:
 elbows bend the forearm forwards (+z), knees bend the shin backwards (-z).  Bending prior (SMPLify, thesis eq. 5.1):
 ``sum exp(-flexion)`` over elbows and knees penalises hyper-extension.  Shape prior: L2 on ``betas``.
 """
@@ -27,6 +28,13 @@ _HINGES = {
 }
 FLEX_SIGMA = 1.2
 FLEX_LIMITS = (-0.05, 2.6)
+# Range limits on single axis-angle components (rad): hip extension (thigh backwards, +x) stops near 20 degrees,
+# which removes the thigh's depth flip that keypoints alone cannot tell apart (a seated person's thighs pointing
+# at the camera vs. backwards into the seat); the spine bends more forwards than backwards.
+COMPONENT_LIMITS = {
+    "left_hip": (0, -2.4, 0.35), "right_hip": (0, -2.4, 0.35),
+    "spine1": (0, -0.8, 0.4), "spine2": (0, -0.8, 0.4), "spine3": (0, -0.8, 0.4),
+}
 
 
 def hinge_axes(body: BodyModel) -> torch.Tensor:
@@ -50,6 +58,10 @@ class PosePrior(torch.nn.Module):
         self.ball_ids = [POSE_JOINTS.index(j) for j in _BALL_SIGMA]
         self.register_buffer("ball_sigma", torch.tensor([_BALL_SIGMA[j] for j in _BALL_SIGMA]))
         self.register_buffer("off_sigma", torch.tensor([h[2] for h in _HINGES.values()]))
+        self.limit_joints = [POSE_JOINTS.index(j) for j in COMPONENT_LIMITS]
+        self.limit_axes = [a for a, _, _ in COMPONENT_LIMITS.values()]
+        self.register_buffer("limit_lo", torch.tensor([lo for _, lo, _ in COMPONENT_LIMITS.values()]))
+        self.register_buffer("limit_hi", torch.tensor([hi for _, _, hi in COMPONENT_LIMITS.values()]))
 
     def flexion(self, body_pose: torch.Tensor) -> torch.Tensor:
         return (body_pose[:, self.hinge_ids] * self.axes).sum(-1)
@@ -62,7 +74,9 @@ class PosePrior(torch.nn.Module):
         lo, hi = FLEX_LIMITS
         limits = torch.relu(lo - flex).square() + torch.relu(flex - hi).square()
         hinge_energy = flex.square() / FLEX_SIGMA**2 + off.square().sum(-1) / self.off_sigma.square() + 100.0 * limits
-        return ball + hinge_energy.sum(-1)
+        angle = body_pose[:, self.limit_joints, self.limit_axes]
+        ranges = torch.relu(self.limit_lo - angle).square() + torch.relu(angle - self.limit_hi).square()
+        return ball + hinge_energy.sum(-1) + 100.0 * ranges.sum(-1)
 
     def bending(self, body_pose: torch.Tensor) -> torch.Tensor:
         """SMPLify's bending prior (B,): sum of exp(-flexion) over elbows and knees."""
