@@ -5,7 +5,8 @@ stamps survive unchanged.  Pacing: a message with log time ``t`` is sent at wall
 ``t0 + (t - bag_start) / rate``; ``rate == 0`` sends as fast as publishing allows.  With ``clock`` a
 ``rosgraph_msgs/Clock`` equal to each message's log time is published on ``/clock`` just before it, so nodes
 with ``use_sim_time`` follow bag time.  Before exiting, replay waits until reliable subscribers have
-acknowledged everything, so the last messages are not lost when the process ends.
+acknowledged everything, so the last messages are not lost when the process ends (with Fast DDS a 50 ms
+heartbeat makes that wait short; see :func:`mono3d_ros.bag.ros.fast_heartbeat`).
 """
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ from tqdm import tqdm
 
 from mono3d_ros.bag.qos import replay_profile
 from mono3d_ros.bag.reader import BagReader
-from mono3d_ros.bag.ros import message_class, ros_node, stop_on_signals
+from mono3d_ros.bag.ros import fast_heartbeat, message_class, ros_node, stop_on_signals
 from mono3d_ros.errors import UserError
 
 _ACK_TIMEOUT_S = 30.0
@@ -122,7 +123,7 @@ def replay(path: str | Path, options: ReplayOptions) -> ReplaySummary:
     """Publish the bag at ``path`` as ``options`` say; returns what was sent (stops early on SIGINT/SIGTERM)."""
     if options.rate < 0:
         raise UserError("--rate must be >= 0 (0 = as fast as possible)")
-    with BagReader(path) as reader, ros_node("mono3d_replay") as node, stop_on_signals() as stop:
+    with BagReader(path) as reader, fast_heartbeat(), ros_node("mono3d_replay") as node, stop_on_signals() as stop:
         topics = list(options.topics) or list(reader.topics)
         reader.check_topics(topics)
         publishers = _create_publishers(node, reader, topics, options.remap)

@@ -3,9 +3,12 @@ and a stop flag set by SIGINT/SIGTERM (rclpy's own handlers are off so both comm
 from __future__ import annotations
 
 import importlib
+import os
 import signal
+import tempfile
 import threading
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Iterator
 
 import rclpy
@@ -42,6 +45,34 @@ def ros_node(name: str) -> Iterator[Node]:
     finally:
         node.destroy_node()
         context.try_shutdown()
+
+
+# Fast DDS writers announce what they sent (heartbeat) every 3 s by default, and reliable readers
+# acknowledge only then, so a publisher waiting for acknowledgements before it exits waits up to 3 s.
+_FAST_HEARTBEAT_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <data_writer profile_name="mono3d_fast_heartbeat" is_default_profile="true">
+    <times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod></times>
+  </data_writer>
+</profiles>
+"""
+_FASTDDS_PROFILES_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"  # the name Fast DDS 2.x reads
+
+
+@contextmanager
+def fast_heartbeat() -> Iterator[None]:
+    """Nodes created inside use a 50 ms Fast DDS heartbeat (unless the user set a profiles file already)."""
+    if os.environ.get(_FASTDDS_PROFILES_VARIABLE):
+        yield
+        return
+    with tempfile.TemporaryDirectory(prefix="mono3d_dds_") as tmp:
+        profile = Path(tmp) / "fast_heartbeat.xml"
+        profile.write_text(_FAST_HEARTBEAT_PROFILE)
+        os.environ[_FASTDDS_PROFILES_VARIABLE] = str(profile)
+        try:
+            yield
+        finally:
+            os.environ.pop(_FASTDDS_PROFILES_VARIABLE, None)
 
 
 @contextmanager
