@@ -13,6 +13,7 @@ import torch
 
 from mono3d_ros.occupancy.config import OccupancyConfig
 from mono3d_ros.occupancy.data import MultiViewSample
+from mono3d_ros.occupancy.rays import view_overlap
 from mono3d_ros.occupancy.refine import refine_labels, warp_labels
 from mono3d_ros.occupancy.sampling import normalise_intrinsics
 from mono3d_ros.occupancy.segmenter import Segmenter, one_hot
@@ -33,6 +34,7 @@ class Prepared:
     onehot: torch.Tensor | None   # (1, C, H, W) of view 0, when fused
     teacher: torch.Tensor | None  # (V, H, W) z-depth, NaN = none
     sample: MultiViewSample
+    views: torch.Tensor           # ids of the views that overlap the encoded frustum (loss / render split)
 
     @property
     def K_norm0(self) -> torch.Tensor:
@@ -41,7 +43,7 @@ class Prepared:
 
 
 def prepare(sample: MultiViewSample, cfg: OccupancyConfig, segmenter: Segmenter,
-            teacher: DepthTeacher | None) -> Prepared:
+            teacher: DepthTeacher | None, min_overlap: float = 0.05) -> Prepared:
     """Pseudo labels from the frozen segmenter, refined against the same camera's other frame if enabled."""
     images = sample.images()
     K = torch.from_numpy(sample.K).float()
@@ -58,7 +60,11 @@ def prepare(sample: MultiViewSample, cfg: OccupancyConfig, segmenter: Segmenter,
             refined.append(refine_labels(pseudo[v], warped))
         labels = torch.stack(refined)
     onehot = one_hot(pseudo[:1], cfg.num_classes) if cfg.semantic_fusion else None
-    return Prepared(images, K, poses, labels, pseudo, onehot, depth, sample)
+    overlap = view_overlap(K, poses, *images.shape[-2:])
+    views = torch.nonzero(overlap >= min_overlap).reshape(-1)
+    if len(views) < 2:
+        views = torch.arange(len(images))
+    return Prepared(images, K, poses, labels, pseudo, onehot, depth, sample, views)
 
 
 __all__ = ["Prepared", "prepare", "DepthTeacher"]

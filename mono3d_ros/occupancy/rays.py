@@ -62,9 +62,31 @@ def pixel_rays(pixels: torch.Tensor, K: torch.Tensor, cam_to_ref: torch.Tensor) 
     return origins, dirs, dirs_cam[..., 2]
 
 
+def view_overlap(K: torch.Tensor, cam_to_ref: torch.Tensor, height: int, width: int,
+                 distances: tuple[float, ...] = (4.0, 8.0, 16.0, 32.0), step: int = 8) -> torch.Tensor:
+    """Fraction (V,) of each view's rays (every ``step`` pixels, at ``distances`` metres) inside view 0's image.
+
+    Views that never see the encoded frustum (e.g. side cameras yawed by 90 degrees) give no valid ray or
+    colour sample; training leaves them out of the loss/render split.
+    """
+    ys, xs = torch.meshgrid(torch.arange(0, height, step), torch.arange(0, width, step), indexing="ij")
+    pix = torch.stack([xs, ys], -1).reshape(-1, 2)
+    ref_to_cam0 = torch.linalg.inv(cam_to_ref[0])
+    out = []
+    for v in range(len(K)):
+        o, d, _ = pixel_rays(pix, K[v], cam_to_ref[v])
+        pts = (o[:, None] + torch.tensor(distances)[None, :, None] * d[:, None]).reshape(-1, 3)
+        cam = pts @ ref_to_cam0[:3, :3].T + ref_to_cam0[:3, 3]
+        uv = (cam @ K[0].T)[:, :2] / cam[:, 2:].clamp(min=1e-3)
+        inside = (cam[:, 2] > 1e-3) & (uv[:, 0] >= -0.5) & (uv[:, 0] < width - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] < height - 0.5)
+        out.append(inside.float().mean())
+    return torch.stack(out)
+
+
 def gather_patches(image: torch.Tensor, pixels: torch.Tensor) -> torch.Tensor:
     """Values (P, patch*patch, C) of an image (C, H, W) at integer pixels (P, patch*patch, 2)."""
     return image[:, pixels[..., 1], pixels[..., 0]].permute(1, 2, 0)
 
 
-__all__ = ["uniform_patch_corners", "balanced_patch_corners", "patch_pixels", "pixel_rays", "gather_patches"]
+__all__ = ["uniform_patch_corners", "balanced_patch_corners", "patch_pixels", "pixel_rays", "view_overlap",
+           "gather_patches"]

@@ -2,7 +2,9 @@
 
 Per step one sample: the front image at t is encoded; its 8 views (front, stereo, side left/right at t
 and t+1) are split at random into loss views (8x8 patches whose rays are rendered) and render views
-(colour sources), as S4C's ``kitti360-mono`` alternation.  Loss = photometric (min over render views)
+(colour sources), as S4C's ``kitti360-mono`` alternation.  Views that do not overlap the encoded frustum
+are left out of the split (the simulator's side cameras look 90 degrees sideways, unlike KITTI-360's
+wide fisheyes, so none of their rays or colour samples is ever valid).  Loss = photometric (min over render views)
 + 0.001 edge-aware smoothness + 0.02 semantic NLL (S4C class weights) [+ SILog depth guidance].
 The MT-Occ switches come from the method preset (:data:`mono3d_ros.occupancy.config.PRESETS`).
 
@@ -42,9 +44,9 @@ def training_step(model: OccupancyNet, p: Prepared, num_patches: int, num_sample
                   weights: dict[str, float], generator: torch.Generator) -> dict[str, torch.Tensor]:
     """Losses of one sample (scalars; ``total`` is what to minimise)."""
     cfg = model.cfg
-    V, _, H, W = p.images.shape
-    perm = torch.randperm(V, generator=generator)
-    loss_views, render_views = perm[: V // 2], perm[V // 2:]
+    H, W = p.images.shape[-2:]
+    views = p.views[torch.randperm(len(p.views), generator=generator)]
+    loss_views, render_views = views[: len(views) // 2], views[len(views) // 2:]
     state = model.encode(p.images[:1], p.K_norm0, p.onehot)
     patch_view = loss_views[torch.randint(len(loss_views), (num_patches,), generator=generator)]
     origins, dirs, z_per_t, targets, labels, teacher = [], [], [], [], [], []
