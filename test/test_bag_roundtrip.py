@@ -10,6 +10,7 @@ import yaml
 from mcap.reader import make_reader
 
 from mono3d_ros.bag.reader import BagReader, RawMessage
+from mono3d_ros.bag.record import parse_counts
 from mono3d_ros.bag.writer import typestore
 
 pytestmark = pytest.mark.timeout(120)
@@ -54,11 +55,6 @@ def assert_same_per_topic(sent: list[RawMessage], recorded: list[RawMessage], re
         assert log_times == sorted(log_times)  # receive times, in arrival order
 
 
-def recorder_counts(stdout: str) -> dict[str, tuple[int, int]]:
-    """Topic -> (received, written) from the recorder's closing table."""
-    return {m[1]: (int(m[2]), int(m[3])) for m in re.finditer(r"^(/\S+)\s+(\d+)\s+(\d+)$", stdout, re.M)}
-
-
 def test_mcap_roundtrip_and_recorded_bag_is_standard(bag_factory, sample_messages, tmp_path, start_mono3d,
                                                      run_mono3d):
     bag = bag_factory(sample_messages)
@@ -68,7 +64,7 @@ def test_mcap_roundtrip_and_recorded_bag_is_standard(bag_factory, sample_message
     replay = run_mono3d("replay", bag, "--rate", "0", *WAIT)
     assert replay.returncode == 0, replay.stderr
     assert recorder.wait(60) == 0, recorder.stderr
-    assert recorder_counts(recorder.stdout) == {"/camera/image_raw": (10, 10), "/camera/camera_info": (10, 10),
+    assert parse_counts(recorder.stdout) == {"/camera/image_raw": (10, 10), "/camera/camera_info": (10, 10),
                                                 "/status": (5, 5)}
     assert "replayed 25 messages" in replay.stdout
     sent, recorded = read_all(bag), read_all(out)
@@ -209,3 +205,13 @@ def test_use_sim_time_node_follows_replayed_clock(bag_factory, sample_messages, 
         reached = node.get_clock().now().nanoseconds
     status = replay.wait(60)
     assert (reached, status) == (last_ns, 0), replay.stderr
+
+
+def test_recorder_table_parses_back():
+    from collections import Counter
+
+    from mono3d_ros.bag.record import RecordSummary
+
+    summary = RecordSummary(received=Counter({"/a": 3, "/b/c": 5}), written={"/a": 3, "/b/c": 4}, stopped_by="signal")
+    assert not summary.complete
+    assert parse_counts("\n".join(summary.lines())) == {"/a": (3, 3), "/b/c": (5, 4)}

@@ -72,6 +72,11 @@ class RecordSummary:
         return out
 
 
+def parse_counts(text: str) -> dict[str, tuple[int, int]]:
+    """Topic -> (received, written) from the table :meth:`RecordSummary.lines` printed (for tools and tests)."""
+    return {m[1]: (int(m[2]), int(m[3])) for m in re.finditer(r"^(/\S*)\s+(\d+)\s+(\d+)$", text, re.M)}
+
+
 class _Recording:
     """Subscriptions feeding a queue, and the writer thread emptying it into the bag."""
 

@@ -15,17 +15,19 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Iterable
 
 import numpy as np
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.publisher import Publisher
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from mono3d_ros.bag.reader import BagReader
+from mono3d_ros.bag.record import parse_counts
 from mono3d_ros.bag.ros import message_class, ros_node
 from mono3d_ros.bag.writer import BagWriter, serialize
 from mono3d_ros.bench.report import add_json_argument, emit
@@ -54,7 +56,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 # ---------------------------------------------------------------- synthetic camera frames
 
 
-def camera_frames(count: int, width: int, height: int, depth: bool, seed: int = 0):
+def camera_frames(count: int, width: int, height: int, depth: bool,
+                  seed: int = 0) -> list[tuple[np.ndarray, np.ndarray | None]]:
     """``count`` distinct (rgb uint8, depth float32 or None) pairs: a moving gradient with noise."""
     rng = np.random.default_rng(seed)
     xs, ys = np.arange(width)[None, :], np.arange(height)[:, None]
@@ -155,10 +158,6 @@ class Recording:
     recorder_output: str = ""
 
 
-def _recorder_table(stdout: str) -> dict[str, tuple[int, int]]:
-    return {m[1]: (int(m[2]), int(m[3])) for m in re.finditer(r"^(/\S+)\s+(\d+)\s+(\d+)$", stdout, re.M)}
-
-
 def measure_recording(out: Path, hz: float, seconds: float, width: int, height: int, depth: bool) -> Recording:
     """Publish frames at ``hz`` for ``seconds`` while ``mono3d record`` writes them to ``out``."""
     topics = [IMAGE_TOPIC, DEPTH_TOPIC] if depth else [IMAGE_TOPIC]
@@ -191,7 +190,7 @@ def measure_recording(out: Path, hz: float, seconds: float, width: int, height: 
     result.recorder_output = stdout + stderr
     if recorder.returncode not in (0, 1):  # 1 = recorder saw received != written, reported below
         raise UserError(f"mono3d record failed: {(stderr.strip().splitlines() or ['?'])[-1]}")
-    result.received = {t: r for t, (r, _) in _recorder_table(stdout).items()}
+    result.received = {t: r for t, (r, _) in parse_counts(stdout).items()}
     backlog = re.search(r"largest writer backlog (\d+)", stdout)
     result.peak_backlog = int(backlog[1]) if backlog else -1
     with BagReader(out) as reader:
@@ -199,7 +198,8 @@ def measure_recording(out: Path, hz: float, seconds: float, width: int, height: 
     return result
 
 
-def _wait_for_subscription(publishers, recorder: subprocess.Popen, timeout_s: float = 60.0) -> None:
+def _wait_for_subscription(publishers: Iterable[Publisher], recorder: subprocess.Popen,
+                           timeout_s: float = 60.0) -> None:
     deadline = time.monotonic() + timeout_s
     while any(p.get_subscription_count() < 1 for p in publishers):
         if recorder.poll() is not None or time.monotonic() > deadline:

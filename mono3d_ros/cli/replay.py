@@ -10,7 +10,8 @@ from mono3d_ros.bag.replay import ReplayOptions, parse_remaps, replay
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bag", help="rosbag2 directory, or a .mcap / .db3 file")
     parser.add_argument("--info", action="store_true", help="only list the bag's topics, types, counts and QoS")
-    parser.add_argument("--rate", type=float, default=1.0, help="playback speed: 1 = real time, 0 = as fast as possible")
+    parser.add_argument("--rate", type=float, default=1.0,
+                        help="playback speed: 1 = real time, 0 = as fast as possible")
     parser.add_argument("--loop", action="store_true", help="start again at the end until interrupted")
     parser.add_argument("--clock", action="store_true", help="publish /clock at bag time (for use_sim_time)")
     parser.add_argument("--topics", nargs="+", default=[], metavar="TOPIC", help="replay only these topics")
