@@ -225,3 +225,13 @@ def test_semantic_metrics_2d():
     res = m.compute()
     assert res["class_iou"]["road"] == pytest.approx(0.5) and res["class_iou"]["car"] == pytest.approx(0.5)
     assert res["miou"] == pytest.approx(0.5)
+
+
+def test_view_overlap_keeps_overlapping_views_only():
+    from mono3d_ros.occupancy.rays import view_overlap
+
+    poses = torch.eye(4).repeat(3, 1, 1)
+    poses[1, 0, 3] = 0.5                                                   # stereo partner
+    poses[2, :3, :3] = torch.tensor([[-1.0, 0, 0], [0, 1.0, 0], [0, 0, -1.0]])  # looking backwards
+    overlap = view_overlap(K.expand(3, 3, 3), poses, 32, 64)
+    assert overlap[0] == 1.0 and overlap[1] > 0.7 and overlap[2] == 0.0

@@ -103,20 +103,21 @@ def _windows(spec: GridSpec, camera: PinholeCamera, window: int) -> _Windows:
 class GridQuery:
     """Precomputed query layout for one grid and camera; :meth:`__call__` runs it for one encoded image.
 
-    ``coarse_to_fine``: first query a grid of twice the voxel size, then query at full resolution only
-    the windows touching coarse voxels with ``density >= coarse_fraction * threshold`` (dilated by one
-    coarse voxel); other voxels keep their parent's (sub-threshold) density.  An approximation that
-    skips most of the empty space; ``agreement`` in the benchmark measures it against the direct query.
+    ``coarse_to_fine``: first query a grid of twice the voxel size, label it with the threshold, then query
+    at full resolution only the windows touching coarse voxels whose 3x3x3 neighbourhood is not uniform
+    (an occupancy or class boundary); elsewhere every fine voxel takes its parent's density and class.
+    Work then grows with the surface, not the volume, of the scene.  It is an approximation (thin
+    structures inside one uniform neighbourhood are lost); the benchmark reports its agreement with the
+    direct query.
     """
 
     def __init__(self, spec: GridSpec, camera: PinholeCamera, window: int = 8, chunk: int = 131072,
-                 coarse_to_fine: bool = False, coarse_fraction: float = 0.5) -> None:
+                 coarse_to_fine: bool = False) -> None:
         self.spec, self.camera, self.window, self.chunk = spec, camera, window, chunk
         self.fov = frustum_mask(spec, camera)
         self.centres = spec.centres_camera().astype(np.float32)
         self.fine = _windows(spec, camera, window)
         self.coarse = None
-        self.coarse_fraction = coarse_fraction
         if coarse_to_fine:
             if any(n % 2 for n in spec.shape):
                 raise ValueError(f"coarse-to-fine needs even grid sizes, got {spec.shape}")
@@ -156,8 +157,10 @@ class GridQuery:
             n_coarse = X * Y * Z // 8
             d_c, c_c = torch.zeros(n_coarse), torch.zeros(n_coarse, dtype=torch.uint8)
             queried = self._query(model, state, self.coarse, None, d_c, c_c)
-            cand = (d_c >= self.coarse_fraction * threshold).float().reshape(1, 1, *self.coarse_spec.shape)
-            cand = torch.nn.functional.max_pool3d(cand, 3, 1, 1).reshape(-1) > 0
+            lab = torch.where(d_c >= threshold, c_c.float() + 1.0, 0.0).reshape(1, 1, *self.coarse_spec.shape)
+            hi = torch.nn.functional.max_pool3d(lab, 3, 1, 1)
+            lo = -torch.nn.functional.max_pool3d(-lab, 3, 1, 1)
+            cand = (hi != lo).reshape(-1)
             parent = self.parent
             density[self.fine.index.reshape(-1)] = d_c[parent.reshape(-1)]
             classes[self.fine.index.reshape(-1)] = c_c[parent.reshape(-1)]
