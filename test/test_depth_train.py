@@ -5,6 +5,7 @@ import argparse
 
 import numpy as np
 import pytest
+import torch
 
 from mono3d_ros.depth import train
 from mono3d_ros.depth.checkpoint import load_checkpoint
@@ -54,13 +55,22 @@ def test_supervised_trains_validates_and_resumes(tmp_path, capsys):
     assert "epoch 2:" in text and "epoch 1:" in text.split("wrote")[0] and "abs_rel=" in text
 
 
-def test_selfsupervised_uses_triplets_and_has_pose(tmp_path):
+def test_selfsupervised_uses_triplets_has_pose_and_init(tmp_path):
     data = write_drive(tmp_path / "data", frames=4)
+    sup = tmp_path / "sup.pt"
+    train.run(parse("--mode", "supervised", "--data", str(data), "--out", str(sup), "--width", str(W),
+                    "--height", str(H), "--epochs", "1", "--no-progress"))
     out = tmp_path / "ss.pt"
     assert train.run(parse("--mode", "selfsupervised", "--data", str(data), "--out", str(out), "--width", str(W),
-                           "--height", str(H), "--epochs", "1", "--batch-size", "2", "--no-progress", "--half")) == 0
+                           "--height", str(H), "--epochs", "1", "--batch-size", "2", "--no-progress", "--half",
+                           "--init", str(sup), "--lr", "0")) == 0
     ckpt = load_checkpoint(out)
     assert ckpt.has_pose and ckpt.arch.head == "disparity" and ckpt.extra["frames"] == 2   # frames 1, 2
+    src = load_checkpoint(sup).state["encoder"]
+    key = "encoder.layer2.0.conv1.weight"
+    assert torch.allclose(ckpt.state["encoder"][key], src[key], atol=1e-3)              # lr 0: still the init
+    conv1 = ckpt.state["pose_encoder"]["encoder.conv1.weight"]
+    assert conv1.shape[1] == 6 and torch.allclose(conv1[:, :3], src["encoder.conv1.weight"] / 2, atol=1e-3)
 
 
 def test_user_errors(tmp_path):

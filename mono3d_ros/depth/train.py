@@ -23,7 +23,7 @@ import torch
 from tqdm import tqdm
 
 from mono3d_ros.datasets.kitti import KittiDataset
-from mono3d_ros.depth.checkpoint import DepthCheckpoint, read_torch_file, save_checkpoint
+from mono3d_ros.depth.checkpoint import DepthCheckpoint, load_checkpoint, read_torch_file, save_checkpoint
 from mono3d_ros.depth.losses import silog_loss
 from mono3d_ros.depth.metrics import MetricMean, evaluate_depth
 from mono3d_ros.depth.model import PRESETS, DepthNet, PoseNet, architecture
@@ -52,6 +52,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="use at most this many training frames (0: all; evenly spaced for supervised, "
                              "the first ones for self-supervised so that neighbours stay)")
     parser.add_argument("--val-frames", type=int, default=200, help="validation frames per epoch (0: all)")
+    parser.add_argument("--init", type=Path, default=None,
+                        help="initialise the encoders from this depth checkpoint (e.g. the supervised model, in place "
+                             "of the ImageNet weights Monodepth2 starts from; the pose encoder gets conv1 repeated "
+                             "over its two frames and halved, as Monodepth2 does)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     parser.add_argument("--half", action="store_true", help="store the weights as float16 (shipped files)")
@@ -146,6 +150,18 @@ def validate(net: DepthNet, frames: Frames, max_depth: float, median_scaling: bo
     return mean.mean()
 
 
+def init_encoders(net: DepthNet, pose: PoseNet | None, source: DepthCheckpoint) -> None:
+    """Copy ``source``'s depth encoder into ``net`` (and, conv1 split over two frames, into ``pose``)."""
+    encoder = source.build_depth().encoder.state_dict()
+    try:
+        net.encoder.load_state_dict(encoder)
+        if pose is not None:
+            w = encoder["encoder.conv1.weight"]
+            pose.pose_encoder.load_state_dict(encoder | {"encoder.conv1.weight": torch.cat([w, w], 1) / 2})
+    except RuntimeError:
+        raise UserError("--init checkpoint has another encoder architecture than --arch") from None
+
+
 def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(max(1, args.threads))
     torch.manual_seed(args.seed)
@@ -170,6 +186,8 @@ def run(args: argparse.Namespace) -> int:
     arch = architecture(args.arch, head, max_depth=args.max_depth) if supervised else architecture(args.arch, head)
     net = DepthNet(arch)
     pose = None if supervised else PoseNet(arch)
+    if args.init is not None and not args.resume:
+        init_encoders(net, pose, load_checkpoint(args.init))
     params = list(net.parameters()) + ([] if pose is None else list(pose.parameters()))
     opt = torch.optim.Adam(params, lr=args.lr)
     sched = torch.optim.lr_scheduler.StepLR(opt, max(1, math.ceil(args.lr_step * args.epochs)), 0.1)
