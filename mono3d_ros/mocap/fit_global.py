@@ -1,7 +1,10 @@
 """Stage 2 (thesis 5.3.3.2, IMPLEMENTATION_NOTES §3.3): global pose from raycast and unseen contacts.
 
-E_2 = 0.01 E_J + 10 E_obs + 10 E_un + temporal (10 translation, 100 orientation, 10 pose), the released code's
-weights; E_obs and E_un under GMoF_unscaled (rho 5 cm), E_J GMoF (rho 100 px, scores > 0.3).  Shape is kept
+E_2 = 0.1 E_J + 10 E_obs + 10 E_un + temporal (10 translation, 100 orientation, 10 pose): the released code's
+weights except E_J, 10x the code's 0.01 because our COCO-17 keypoints are fewer than its BODY_25 + hands + face and
+our contacts come from a part prior, not a learned model, so the image must hold the pose (on the benchmark's seated
+sequence 0.01 let the contact terms tilt the body by tens of degrees).  E_obs and E_un under GMoF_unscaled
+(rho 5 cm), E_J GMoF (rho 100 px, scores > 0.3).  Shape is kept
 from stage 1.  A translation-only Adam pre-stage runs when there are seen contacts or the translation jumped
 more than 0.35 m from the previous frame (as the code), with the 2-D term added so the body cannot slide off its
 keypoints.  Iterations: the code runs 100 + 100 Adam steps (lr 0.1 and 1e-3); we run fewer steps at a larger
@@ -22,7 +25,7 @@ from mono3d_ros.mocap.scene import SceneMesh, local_scene
 
 @dataclass
 class Stage2Config:
-    w_2d: float = 0.01
+    w_2d: float = 0.1
     w_seen: float = 10.0
     w_unseen: float = 10.0
     w_transl: float = 10.0
