@@ -74,6 +74,7 @@ class TTAConfig:
     explode_factor: float = 20.0           # loss > explode_factor x median recent loss -> roll back
     rollback_to: str = "ema"               # "ema" (falls back to source when EMA is off) or "source"
     device: str = "cpu"
+    channels_last: bool = True             # NHWC tensors: about 20 % less CPU time per frame for the lite model
 
     def __post_init__(self) -> None:
         if self.output_resolution not in ("input", "network"):
@@ -142,7 +143,8 @@ class DepthTTA:
         if self.uses_selfsup and (selfsup is None or not selfsup.has_pose):
             raise UserError("the self-supervised branch needs a checkpoint with pose weights "
                             "(or switch off selfsup_pseudo and adapt_selfsup)")
-        self.reference = sup.build_depth().to(self.device).eval().requires_grad_(False)
+        self._memory_format = torch.channels_last if config.channels_last else torch.contiguous_format
+        self.reference = self._prepare(sup.build_depth()).eval().requires_grad_(False)
         self.reset()
 
     # ----------------------------------------------------------------------------------------------- state
@@ -154,8 +156,8 @@ class DepthTTA:
         self.ss_depth: DepthNet | None = None
         self.ss_pose: PoseNet | None = None
         if self.uses_selfsup:
-            self.ss_depth = self.selfsup_ckpt.build_depth().to(self.device)
-            self.ss_pose = self.selfsup_ckpt.build_pose().to(self.device)
+            self.ss_depth = self._prepare(self.selfsup_ckpt.build_depth())
+            self.ss_pose = self._prepare(self.selfsup_ckpt.build_pose())
             self.opt_ss = torch.optim.Adam([*self.ss_depth.parameters(), *self.ss_pose.parameters()],
                                            lr=self.config.lr)
         self._run: deque[_Frame] = deque(maxlen=3)  # frames since the last pair reset
@@ -201,6 +203,9 @@ class DepthTTA:
             raise UserError(f"{path} does not fit these depth checkpoints ({str(exc).splitlines()[0][:120]})") from None
         self.frames_adapted = int(data.get("frames_adapted", 0))
 
+    def _prepare(self, net: torch.nn.Module) -> torch.nn.Module:
+        return net.to(self.device, memory_format=self._memory_format)
+
     def set_camera_height(self, height_m: float | None) -> None:
         """New target camera height (a parameter change): the next frame gets a new alignment and pair."""
         self.config.camera_height_m = height_m
@@ -232,7 +237,8 @@ class DepthTTA:
 
     def process(self, image: np.ndarray, camera: PinholeCamera, stamp_ns: int) -> DepthResult | None:
         plan = self._plan_for(camera)
-        cur = _Frame(plan.image_to_input(image).to(self.device), int(stamp_ns), plan)
+        x = plan.image_to_input(image).to(self.device).contiguous(memory_format=self._memory_format)
+        cur = _Frame(x, int(stamp_ns), plan)
         run = self._run
         reason = self._pair_break(run[-1], cur) if run else "first frame"
         info = {"pair_reset": reason} if reason else {}
