@@ -29,7 +29,8 @@ SKIP_FIELDS = {"name", "seed"}
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("checkpoints", type=Path, nargs="+", help="occupancy checkpoints (one per method)")
     parser.add_argument("--segmenter", type=Path, default=None,
-                        help="segmenter whose pseudo labels are scored (default: the checkpoint's, if any)")
+                        help="segmenter whose pseudo labels are scored and that non-fusing rows are given "
+                             "(default: the first checkpoint that contains one)")
     parser.add_argument("--preset", default="source", help="simulator preset of the held-out drives")
     parser.add_argument("--seeds", type=int, nargs="+", default=[950, 951], help="held-out drive seeds")
     parser.add_argument("--frames", type=int, default=9, help="frames per drive (every 2nd gets voxels)")
@@ -112,6 +113,9 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("no held-out samples: use --frames 3 or more")
     spec = GridSpec()
     external = load_segmenter(args.segmenter) if args.segmenter else None
+    if external is None:  # score every row's pseudo labels with the same segmenter: the first one shipped
+        external = next((seg for seg in (build_model(read_checkpoint(p))[1] for p in args.checkpoints)
+                         if seg is not None), None)
     rows, class_rows, flat = [], [], {}
     for path in args.checkpoints:
         ckpt = read_checkpoint(path)
@@ -122,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
         name = path.stem
         cfg = replace(model.cfg, label_refinement=False)  # test time: no refinement, no teacher depth
         prepared = [prepare(s, cfg, segmenter or scorer, None) for s in samples]
-        if external is not None and segmenter is not None:  # score the external segmenter's labels
+        if args.segmenter is not None and segmenter is not None:  # score the given segmenter's labels
             for p in prepared:
                 p.pseudo = torch.cat([external.predict(p.images[i:i + 8]) for i in range(0, len(p.images), 8)])
         metrics = validate(model, prepared, spec, (ckpt["threshold"],))

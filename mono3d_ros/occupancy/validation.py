@@ -12,7 +12,7 @@ from mono3d_ros.occupancy.pseudo import Prepared
 from mono3d_ros.occupancy.rays import pixel_rays
 from mono3d_ros.occupancy.render import render_field
 
-THRESHOLDS = (0.1, 0.25, 0.5, 1.0, 2.0)  # density cut-offs tried on validation; the best IoU is kept
+THRESHOLDS = (0.01, 0.02, 0.05, 0.1, 0.25, 0.5, 1.0, 2.0)  # density cut-offs tried on validation (best IoU kept)
 
 
 @torch.no_grad()
