@@ -153,3 +153,28 @@ def test_checkpoint_roundtrip(tmp_path):
     (tmp_path / "bad.pt").write_bytes(b"not a checkpoint")
     with pytest.raises(UserError):
         read_checkpoint(tmp_path / "bad.pt")
+
+
+def test_encoder_initialised_from_depth_checkpoint_and_slower_lr(tmp_path):
+    from mono3d_ros.depth.checkpoint import DepthCheckpoint, save_checkpoint as save_depth
+    from mono3d_ros.depth.model import DepthNet, architecture
+    from mono3d_ros.occupancy.encoder import load_depth_weights
+
+    torch.manual_seed(3)
+    depth = DepthNet(architecture("lite", "metric"))
+    path = tmp_path / "depth.pt"
+    save_depth(DepthCheckpoint.from_models(depth, input_size=(W, H), source_focal_px=80.0,
+                                           source_camera_height_m=1.65), path)
+    model = OccupancyNet(PRESETS["mtocc"])
+    assert load_depth_weights(model.features, path) > 50
+    for k, v in depth.encoder.state_dict().items():
+        assert torch.equal(model.features.encoder.state_dict()[k], v)
+    assert torch.equal(model.features.depth.decoder[9].conv.conv.weight, depth.depth.decoder[9].conv.conv.weight)
+    groups = model.param_groups(1e-4, 0.1)
+    assert groups[0]["lr"] == pytest.approx(1e-5) and groups[1]["lr"] == pytest.approx(1e-4)
+    assert sum(p.numel() for g in groups for p in g["params"]) == sum(p.numel() for p in model.parameters())
+    wide = DepthNet(architecture("resnet18", "metric"))
+    save_depth(DepthCheckpoint.from_models(wide, input_size=(W, H), source_focal_px=80.0,
+                                           source_camera_height_m=1.65), tmp_path / "wide.pt")
+    with pytest.raises(UserError):
+        load_depth_weights(model.features, tmp_path / "wide.pt")

@@ -3,7 +3,11 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields, replace
 
+from mono3d_ros.depth.model import PRESETS as DEPTH_PRESETS
 from mono3d_ros.labels import NUM_SSC_CLASSES
+
+_LITE = DEPTH_PRESETS["lite"]  # the depth model's CPU architecture: its checkpoints initialise the encoder
+SWITCHES = ("depth_init", "semantic_fusion", "attention", "label_refinement", "balanced_sampling", "depth_guidance")
 
 
 @dataclass(frozen=True)
@@ -17,9 +21,9 @@ class OccupancyConfig:
 
     # model
     d_out: int = 32
-    num_layers: int = 18                                       # encoder as the depth model's "lite" preset
-    base_width: int = 16
-    decoder_channels: tuple[int, ...] = (8, 16, 32, 64, 128)
+    num_layers: int = _LITE["num_layers"]                      # encoder-decoder as the depth "lite" preset
+    base_width: int = _LITE["base_width"]
+    decoder_channels: tuple[int, ...] = tuple(_LITE["decoder_channels"])
     hidden: int = 32
     num_classes: int = NUM_SSC_CLASSES
     num_freqs: int = 6
@@ -34,6 +38,10 @@ class OccupancyConfig:
     label_refinement: bool = False    # view-consistent pseudo-label refinement
     balanced_sampling: bool = False   # semantic-guided class-balanced patch sampling
     depth_guidance: bool = False      # SILog on rendered depth
+
+    def switches(self) -> dict[str, bool]:
+        """The MT-Occ component flags (what distinguishes the ablation rows)."""
+        return {k: getattr(self, k) for k in SWITCHES}
 
     def to_dict(self) -> dict:
         return asdict(self)

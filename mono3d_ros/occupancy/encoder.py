@@ -23,8 +23,8 @@ from mono3d_ros.errors import UserError
 class FeatureNet(nn.Module):
     """Image (B, 3, H, W) [+ one-hot semantics (B, C_sem, H, W)] -> pixel-aligned features (B, d_out, H, W)."""
 
-    def __init__(self, d_out: int, num_layers: int = 18, base_width: int = 16,
-                 decoder_channels: Sequence[int] = (8, 16, 32, 64, 128), fuse_classes: int = 0) -> None:
+    def __init__(self, d_out: int, num_layers: int, base_width: int, decoder_channels: Sequence[int],
+                 fuse_classes: int = 0) -> None:
         super().__init__()
         self.encoder = ResnetEncoder(num_layers, base_width)
         self.depth = DepthDecoder(self.encoder.num_ch_enc, scales=(0,), num_ch_dec=decoder_channels)

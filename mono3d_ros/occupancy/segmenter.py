@@ -2,8 +2,8 @@
 
 It stands in for the thesis' Panoptic-DeepLab: its predictions are both the fused one-hot input
 (MT-Occ 7.3.2) and the pseudo labels of the rendering loss, so they carry a real segmenter's errors.
-Architecture: the occupancy feature network (depth ``lite`` encoder-decoder) with ``num_classes``
-output channels as logits.  Checkpoint: ``{"format": "mono3d_ros.segmenter", "num_classes", "state",
+Architecture: the occupancy feature network (ResNet-18 at width 16 with a Monodepth2 decoder, fixed by
+:data:`ARCH`) with ``num_classes`` output channels as logits.  Checkpoint: ``{"format": "mono3d_ros.segmenter", "num_classes", "state",
 "training_command", "metrics"}``.
 """
 from __future__ import annotations
@@ -20,6 +20,7 @@ from mono3d_ros.labels import NUM_SSC_CLASSES
 from mono3d_ros.occupancy.encoder import FeatureNet
 
 FORMAT = "mono3d_ros.segmenter"
+ARCH = dict(num_layers=18, base_width=16, decoder_channels=(8, 16, 32, 64, 128))
 
 
 class Segmenter(nn.Module):
@@ -28,7 +29,7 @@ class Segmenter(nn.Module):
     def __init__(self, num_classes: int = NUM_SSC_CLASSES) -> None:
         super().__init__()
         self.num_classes = num_classes
-        self.net = FeatureNet(num_classes)
+        self.net = FeatureNet(num_classes, **ARCH)
 
     def forward(self, image: torch.Tensor) -> torch.Tensor:
         return self.net(image)

@@ -138,9 +138,15 @@ def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     cfg = PRESETS[args.method]
+    ckpt = read_checkpoint(args.out) if args.resume and args.out.is_file() else None
+    if ckpt is not None:  # continue the stored model (sizes from the file), same method only
+        stored = OccupancyConfig.from_dict(ckpt["config"])
+        if stored.switches() != cfg.switches():
+            raise UserError(f"{args.out} was trained with another method; drop --resume or change --out")
+        cfg = stored
     segmenter = load_segmenter(args.segmenter)
     model = OccupancyNet(cfg)
-    if cfg.depth_init:
+    if cfg.depth_init and ckpt is None:
         if args.depth_checkpoint is None:
             print("note: no --depth-checkpoint, the encoder starts from random weights (depth_init skipped)")
         else:
@@ -148,10 +154,7 @@ def run(args: argparse.Namespace) -> int:
     factor = args.encoder_lr_factor if (cfg.depth_init and args.depth_checkpoint is not None) else 1.0
     opt = torch.optim.Adam(model.param_groups(args.lr, factor))
     start_epoch, step = 0, 0
-    if args.resume and args.out.is_file():
-        ckpt = read_checkpoint(args.out)
-        if ckpt["config"] != cfg.to_dict():
-            raise UserError(f"{args.out} was trained with another method; drop --resume or change --out")
+    if ckpt is not None:
         model.load_state_dict(ckpt["state"])
         opt.load_state_dict(ckpt["optimizer"])
         start_epoch, step = ckpt["epoch"], ckpt["step"]
