@@ -93,6 +93,14 @@ def test_adaptation_off_is_the_source_model(ckpts):
         DepthTTA(TTAConfig(camera_height_m=1.5), sup, None)
 
 
+def test_channels_last_gives_the_same_depth(ckpts):
+    sup, _ = ckpts
+    img = frames(1)[0]
+    a, b = (DepthTTA(TTAConfig(adapt=False, camera_height_m=1.5, channels_last=cl), sup).process(img, CAM, 0)
+            for cl in (False, True))
+    assert np.allclose(a.depth, b.depth, rtol=1e-4, atol=1e-4)
+
+
 def test_guard_rolls_back_on_nan(ckpts, monkeypatch):
     sup, ss = ckpts
     tta = DepthTTA(TTAConfig(camera_height_m=1.5, lr=1e-3, adapt_selfsup=False), sup, ss)

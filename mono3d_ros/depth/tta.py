@@ -74,7 +74,8 @@ class TTAConfig:
     explode_factor: float = 20.0           # loss > explode_factor x median recent loss -> roll back
     rollback_to: str = "ema"               # "ema" (falls back to source when EMA is off) or "source"
     device: str = "cpu"
-    channels_last: bool = True             # NHWC tensors: about 20 % less CPU time per frame for the lite model
+    channels_last: bool = False            # NHWC tensors: ~20 % less CPU for the lite model at 320x96, but
+                                           # several times slower for very narrow nets or small inputs
 
     def __post_init__(self) -> None:
         if self.output_resolution not in ("input", "network"):
