@@ -178,3 +178,13 @@ def test_encoder_initialised_from_depth_checkpoint_and_slower_lr(tmp_path):
                                            source_camera_height_m=1.65), tmp_path / "wide.pt")
     with pytest.raises(UserError):
         load_depth_weights(model.features, tmp_path / "wide.pt")
+
+
+def test_grid_in_camera_axes_windows_along_optical_z():
+    model = _model("mtocc")
+    _force_density(model, 2.0)
+    cam_axes = GridSpec(origin=(-3.2, -1.6, 0.0), voxel_size=0.2, shape=(32, 16, 32), grid_to_camera=np.eye(4))
+    res = GridQuery(cam_axes, CAM, 8, coarse_to_fine=True)(model, _encode(model), threshold=1.0)
+    assert np.array_equal(res.labels > 0, frustum_mask(cam_axes, CAM))
+    with pytest.raises(ValueError):
+        GridQuery(GridSpec(origin=(0, 0, 0), shape=(32, 16, 12), grid_to_camera=np.eye(4)), CAM, 8)

@@ -7,8 +7,9 @@ pure axis change, i.e. the grid is expressed in the front camera's frame, as the
 ground truth.  Only voxels whose centre projects into the image with z > 0 (the frustum, which is also
 SSCBench's FOV mask) are queried; the others are empty with density 0.
 
-Queries are laid out as windows of ``attention_window`` consecutive voxels along x (the viewing
-direction), the grid counterpart of neighbouring samples along a training ray.  A voxel is occupied iff
+Queries are laid out as windows of ``attention_window`` consecutive voxels along the grid axis closest
+to the viewing direction (x for SSCBench axes), the grid counterpart of neighbouring samples along a
+training ray.  Any axis convention works through ``grid_to_camera`` (e.g. identity: camera axes).  A voxel is occupied iff
 ``sigma >= threshold`` and its argmax class is not 0 (S4C: sky/empty classes count as free).
 """
 from __future__ import annotations
@@ -82,22 +83,26 @@ class _Windows:
 
 
 def _windows(spec: GridSpec, camera: PinholeCamera, window: int) -> _Windows:
-    """Windows of ``window`` voxels along x that touch the frustum, in the image's raster order."""
-    X, Y, Z = spec.shape
-    if X % window:
-        raise ValueError(f"grid x size {X} must be a multiple of the attention window {window}")
-    fov = frustum_mask(spec, camera).transpose(1, 2, 0).reshape(-1, window)
-    centres = spec.centres_camera().astype(np.float32).transpose(1, 2, 0, 3).reshape(-1, window, 3)
-    index = np.arange(X * Y * Z).reshape(X, Y, Z).transpose(1, 2, 0).reshape(-1, window)
+    """Windows of ``window`` voxels along the grid axis closest to the viewing direction that touch the
+    frustum, in the image's raster order."""
+    R = np.asarray(spec.grid_to_camera, dtype=np.float64)[:3, :3]
+    axis = int(np.argmax(np.abs(R[2])))  # grid axis most aligned with the optical z axis
+    if spec.shape[axis] % window:
+        raise ValueError(f"grid size {spec.shape[axis]} along the viewing axis must be a multiple of the "
+                         f"attention window {window}")
+    order = [a for a in range(3) if a != axis] + [axis]
+    fov = frustum_mask(spec, camera).transpose(order).reshape(-1, window)
+    centres = spec.centres_camera().astype(np.float32).transpose(order + [3]).reshape(-1, window, 3)
+    index = np.arange(int(np.prod(spec.shape))).reshape(spec.shape).transpose(order).reshape(-1, window)
     keep = fov.any(axis=1)
     points, fov, index = centres[keep], fov[keep], index[keep]
     # raster order of each window's middle voxel: feature lookups hit nearby memory (grid_sample ~3x faster)
     uv, _ = camera.project(points[:, window // 2].astype(np.float64))
     col = np.clip(np.round(uv[:, 0]), 0, camera.width - 1)
     row = np.clip(np.round(uv[:, 1]), 0, camera.height - 1)
-    order = np.argsort(row * camera.width + col, kind="stable")
-    return _Windows(torch.from_numpy(np.ascontiguousarray(points[order])), torch.from_numpy(fov[order]),
-                    torch.from_numpy(index[order]))
+    raster = np.argsort(row * camera.width + col, kind="stable")
+    return _Windows(torch.from_numpy(np.ascontiguousarray(points[raster])), torch.from_numpy(fov[raster]),
+                    torch.from_numpy(index[raster]))
 
 
 class GridQuery:
