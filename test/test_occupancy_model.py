@@ -188,3 +188,21 @@ def test_grid_in_camera_axes_windows_along_optical_z():
     assert np.array_equal(res.labels > 0, frustum_mask(cam_axes, CAM))
     with pytest.raises(ValueError):
         GridQuery(GridSpec(origin=(0, 0, 0), shape=(32, 16, 12), grid_to_camera=np.eye(4)), CAM, 8)
+
+
+def test_node_plugin_returns_occupancy_result(tmp_path):
+    from mono3d_ros.nodes.contract import Frame
+    from mono3d_ros.occupancy.plugin import make
+
+    model = _model("fusion")
+    _force_density(model, 2.0)
+    path = tmp_path / "occ.pt"
+    save_checkpoint(path, model, Segmenter().eval(), (W, H), 1.0, epoch=1, step=1, metrics={}, training_command="x")
+    algo = make({"checkpoint": str(path), "grid_min": [-3.2, -1.6, 0.0], "grid_shape": [32, 16, 32],
+                 "voxel_size": 0.2, "density_threshold": -1.0, "use_semantic_input": True})
+    frame = Frame(np.zeros((H, W, 3), np.uint8), CAM, 0, "camera_optical_frame",
+                  {"semantic": np.full((H, W), 7, np.uint8)})
+    res = algo.process(frame)
+    assert res.grid.shape == (32, 16, 32) and res.origin == pytest.approx((-3.1, -1.5, 0.1))
+    assert len(res.centres) == int((res.grid > 0).sum()) and (res.labels == 7).all()
+    assert algo.diagnostics()["density_threshold"] == 1.0
