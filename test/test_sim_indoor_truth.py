@@ -31,19 +31,23 @@ def frames(sequence):
     return list(sequence.frames())
 
 
-def signed_distance_to_triangles(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Signed distance (negative = behind the surface) of points to the closest of their 12 nearest triangles,
-    computed on the triangles themselves (independent of the vertex-normal test of the deformation model)."""
+def signed_distance_to_triangles(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, k: int = 16
+                                 ) -> np.ndarray:
+    """Signed distance (negative = behind the surface) of points to the closest of their ``k`` nearest triangles,
+    computed on the triangles themselves (independent of the vertex-normal test of the deformation model).
+    The side comes from the summed normals of all triangles sharing the closest point (a pseudo-normal), so a
+    closest point on an edge or corner is judged correctly."""
     mesh = trimesh.Trimesh(vertices, faces, process=False, validate=False)
-    _, candidates = cKDTree(mesh.triangles_center).query(points, k=12)
+    _, candidates = cKDTree(mesh.triangles_center).query(points, k=k)
     tri = mesh.triangles[candidates.ravel()]
-    closest = trimesh.triangles.closest_point(tri, np.repeat(points, 12, axis=0)).reshape(len(points), 12, 3)
+    closest = trimesh.triangles.closest_point(tri, np.repeat(points, k, axis=0)).reshape(len(points), k, 3)
     dist = np.linalg.norm(closest - points[:, None], axis=2)
-    best = dist.argmin(axis=1)
+    best = dist.min(axis=1)
+    sharing = dist <= best[:, None] + 1e-7
+    normal = (mesh.face_normals[candidates] * sharing[..., None]).sum(axis=1)
     rows = np.arange(len(points))
-    normal = mesh.face_normals[candidates[rows, best]]
-    side = np.sign(((points - closest[rows, best]) * normal).sum(axis=1))
-    return dist[rows, best] * np.where(side == 0, 1.0, side)
+    side = np.sign(((points - closest[rows, dist.argmin(axis=1)]) * normal).sum(axis=1))
+    return best * np.where(side == 0, 1.0, side)
 
 
 def room_frame(sequence: IndoorSequence, points_cam: np.ndarray) -> np.ndarray:

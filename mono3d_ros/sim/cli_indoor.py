@@ -56,7 +56,7 @@ def _size(text: str) -> tuple[int, int]:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--room", type=int, default=0, help="room layout index (sizes, placement, colours)")
     parser.add_argument("--motion", choices=MOTIONS, default="sit")
-    parser.add_argument("--target", default=None, help="furniture for the motion (sit: sofa|beanbag|chair|bed)")
+    parser.add_argument("--target", default=None, help="furniture for the motion (sit: sofa|beanbag|bed)")
     parser.add_argument("--frames", type=int, default=30)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--size", type=_size, default=(424, 240), metavar="WxH", help="image size (default 424x240)")

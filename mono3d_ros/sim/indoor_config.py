@@ -66,7 +66,6 @@ class MotionConfig:
     fps: float = 10.0
     sink: float = 0.06  # how far the body presses into a deformable support (metres, before deformation)
     walk_speed: float = 1.0  # m/s
-    approach: float = 0.5  # start distance in front of the furniture (metres)
     recline: float = 0.15  # trunk recline when seated (radians)
     settle_fraction: float = 0.3  # share of the frames spent at rest in the final pose
 

@@ -9,10 +9,11 @@ import torch
 from mono3d_ros.body import BodyModel, BodyParams, load_body_model
 from mono3d_ros.sim.indoor_config import PersonConfig
 
-# Sampling ranges of anny's phenotype offsets (adults of both sexes, varied build and height).
+# Sampling ranges of anny's phenotype offsets: adults of both sexes and varied build, about 1.50-1.95 m tall
+# (standing height grows by ~1 m per unit of the height offset and by ~0.8 m per unit of age near neutral).
 _SHAPE_RANGES: dict[str, tuple[float, float]] = {
-    "gender": (-0.5, 0.5), "age": (-0.05, 0.3), "muscle": (-0.3, 0.3), "weight": (-0.3, 0.3),
-    "height": (-0.4, 0.4), "proportions": (-0.3, 0.3),
+    "gender": (-0.5, 0.5), "age": (-0.02, 0.2), "muscle": (-0.3, 0.3), "weight": (-0.3, 0.3),
+    "height": (-0.12, 0.15), "proportions": (-0.3, 0.3),
 }
 
 # Canonical body frame (y up, facing +z) -> room frame (z up) for a body facing room +x.
@@ -59,6 +60,12 @@ class PosedBody:
     body_pose: np.ndarray
     betas: np.ndarray
     transl: np.ndarray
+
+    def lifted(self, dz: float) -> "PosedBody":
+        """The same body moved up by ``dz`` (room z)."""
+        up = np.array([0.0, 0.0, dz])
+        return PosedBody(self.vertices + up, self.joints + up, self.landmarks + up, self.global_orient,
+                         self.body_pose, self.betas, self.transl + up)
 
 
 class Poser:

@@ -25,7 +25,7 @@ class Support:
 
 
 def supports_of(furniture: list[Furniture], room: tuple[float, float], sink: float,
-                margin: float = 0.06) -> list[Support]:
+                margin: float = 0.01) -> list[Support]:
     """The floor plus every piece of furniture (deformable ones with ``sink``; shelves excluded: nobody sits there).
 
     Furniture footprints shrink by ``margin`` so that calves hanging at a seat's front edge do not count as
