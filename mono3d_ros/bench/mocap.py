@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from mono3d_ros.bench.report import add_json_argument, emit
+from mono3d_ros.bench.report import add_json_argument, emit, format_table
 from mono3d_ros.errors import UserError
 
 VARIANTS = ("stage1", "prox", "s1s2", "full")
@@ -145,6 +145,7 @@ def run(args: argparse.Namespace) -> int:
 
     body = load_body_model()
     per_variant: dict[str, list[dict[str, float]]] = {v: [] for v in variants}
+    per_sequence: list[dict[str, object]] = []
     seconds: dict[str, dict[str, list[float]]] = {v: {} for v in variants}
     cold_s = []
     for k, cfg in enumerate(configs):
@@ -169,6 +170,10 @@ def run(args: argparse.Namespace) -> int:
                         seconds[variant].setdefault(stage, []).append(s)
             if variant == "full":
                 _png(args.png_dir / f"{name}.png", frames[-1], result, seq.camera, scene)
+            mine = per_variant[variant][-len(frames):]
+            per_sequence.append({"sequence": name, "variant": variant,
+                                 "PJE_mm": float(np.mean([f["pje"] for f in mine])),
+                                 "noncol_pct": 100 * float(np.mean([f["noncol"] for f in mine]))})
         print(f"sequence {name}: {len(frames)} frames done")
     rows, flat = [], {"frames_per_sequence": args.frames, "sequences": len(configs),
                       "cold_stage1_s_median": statistics.median(cold_s)}
@@ -181,5 +186,7 @@ def run(args: argparse.Namespace) -> int:
         row.update({f"{stage}_s": s for stage, s in sec.items()})
         rows.append(row)
         flat.update({f"{variant}_{key.lower()}": value for key, value in row.items() if key != "variant"})
+    print(format_table(per_sequence, "per sequence"))
+    flat.update({f"{r['sequence']}_{r['variant']}_pje_mm": r["PJE_mm"] for r in per_sequence})
     emit(rows, flat, args.json, title="mono3d bench mocap (means over frames; seconds: medians of warm frames)")
     return 0
