@@ -1,12 +1,16 @@
 """Ground-truth deformation of soft furniture under bodies: Gaussian falloff of the penetration depth.
 
 Deliberately *not* ARAP (the MoCap stage 3 solver), so recovering it is a real test.  Each deformable
-scene vertex k moves inwards along its rest normal by a depth ``D_k``.  A body vertex b lying behind the
-surface (``(b - s) . n_s < 0`` with s its nearest deformed scene vertex) by ``e_b`` demands that s sink by
+scene vertex k moves inwards by a depth ``D_k``.  A body vertex b lying behind the
+surface (``(b - s) . n_s < 0`` for each of its 4 nearest deformed scene vertices s; the shallowest one
+counts) by ``e_b`` demands that s sink by
 ``D_s + e_b``; that demand spreads over the same furniture instance with a Gaussian of the Euclidean rest
 distance, ``D_k >= (D_s + e_b) exp(-|x_k - x_s|^2 / (2 sigma^2))`` (the envelope of the demands, like a foam
-that dents under each point of the body and is smooth around it).  A few passes against the deformed
-surface remove what the previous pass left; compression is capped at ``max_depth``.  Rigid classes never move.
+that dents under each point of the body and is smooth around it), along the push direction of the strongest
+demand (the rest normal at its source: a seat pressed from above sinks straight down, its front face too, so
+box edges do not fold).  A few passes against the deformed
+surface remove what the previous pass left (depths measured along the push directions, so the passes cannot
+feed back through turning normals); compression is capped at ``max_depth``.  Rigid classes never move.
 """
 from __future__ import annotations
 
@@ -19,6 +23,7 @@ from mono3d_ros.sim.indoor_config import DeformConfig
 from mono3d_ros.sim.indoor_scene import IndoorScene
 
 _TOLERANCE = 1e-3  # penetrations below 1 mm are left alone
+_SAMPLES = 4  # nearest surface vertices a body vertex must lie behind to count as inside
 
 
 @dataclass
@@ -56,49 +61,56 @@ class SoftFurniture:
         normals = np.stack([sum(np.bincount(self.faces[:, i], face[:, k], n) for i in range(3)) for k in range(3)], 1)
         return normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
 
-    def penetration(self, vertices: np.ndarray, bodies: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def penetration(self, vertices: np.ndarray, bodies: np.ndarray, normals: np.ndarray | None = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
         """(depth behind the deformable surface, nearest deformable vertex) of each body vertex; the scene is given
-        by all its ``vertices`` (deformed), normals are recomputed on them.  Depth <= 0 means outside."""
+        by all its ``vertices`` (deformed).  Depth is measured along ``normals`` (per deformable vertex, e.g. the
+        push directions) or the normals recomputed on ``vertices``.  Depth <= 0 means outside."""
         points = vertices[self.index]
-        normals = self.surface_normals(points)
+        normals = self.surface_normals(points) if normals is None else normals
         depth = np.full(len(bodies), -np.inf)
         nearest = np.full(len(bodies), -1)
         lo, hi = self.rest.min(axis=0) - 0.2, self.rest.max(axis=0) + 0.2
         near = np.flatnonzero(np.all((bodies >= lo) & (bodies <= hi), axis=1))
-        dist, found = cKDTree(points).query(bodies[near], distance_upper_bound=0.2)
-        near, found = near[np.isfinite(dist)], found[np.isfinite(dist)]
-        offset = bodies[near] - points[found]
-        depth[near] = -(offset * normals[found]).sum(axis=1)
-        nearest[near] = found
+        dist, found = cKDTree(points).query(bodies[near], k=_SAMPLES, distance_upper_bound=0.2)
+        valid = np.isfinite(dist).all(axis=1)
+        near, found = near[valid], found[valid]
+        behind = -((bodies[near, None] - points[found]) * normals[found]).sum(axis=2)  # (N, k)
+        pick = behind.argmin(axis=1)  # inside only if behind every nearby surface sample (edges of boxes)
+        rows = np.arange(len(near))
+        depth[near] = behind[rows, pick]
+        nearest[near] = found[rows, pick]
         return depth, nearest
 
 
     def deform(self, bodies: np.ndarray) -> Deformation:
         """Deformed scene for the body vertices ``bodies`` (N, 3) of all people of a frame (room frame)."""
         sink = np.zeros(len(self.index))
+        direction = self.normals.copy()  # push direction per vertex: the normal of the demand that moved it
         vertices = self.scene.vertices.copy()
         if len(self.index) == 0 or len(bodies) == 0:
             return Deformation(vertices, np.zeros(len(vertices)))
         reach = 3.0 * self.cfg.sigma
         for _ in range(self.cfg.iterations):
-            depth, nearest = self.penetration(vertices, bodies)
+            depth, nearest = self.penetration(vertices, bodies, direction)
             inside = depth > _TOLERANCE
             if not inside.any():
                 break
-            demand_at = nearest[inside]
-            demand = sink[demand_at] + depth[inside]
-            # keep the largest demand per scene vertex, then spread every demand with the Gaussian
-            best = np.zeros(len(self.index))
-            np.maximum.at(best, demand_at, demand)
+            best = np.zeros(len(self.index))  # the largest demand per scene vertex
+            np.maximum.at(best, nearest[inside], sink[nearest[inside]] + depth[inside])
             sources = np.flatnonzero(best > 0)
             pairs = cKDTree(self.rest[sources]).sparse_distance_matrix(self.tree, reach, output_type="coo_matrix")
-            src, dst, dist = sources[pairs.row], pairs.col, pairs.data
-            same = self.instances[src] == self.instances[dst]
-            spread = best[src[same]] * np.exp(-0.5 * (dist[same] / self.cfg.sigma) ** 2)
-            np.maximum.at(sink, dst[same], spread)
-            np.maximum.at(sink, sources, best[sources])  # the source itself (distance 0 may be absent from pairs)
-            np.minimum(sink, self.cfg.max_depth, out=sink)
-            vertices[self.index] = self.rest - sink[:, None] * self.normals
+            src = np.concatenate([sources[pairs.row], sources])  # each source also acts on itself
+            dst = np.concatenate([pairs.col, sources])
+            dist = np.concatenate([pairs.data, np.zeros(len(sources))])
+            value = np.minimum(best[src] * np.exp(-0.5 * (dist / self.cfg.sigma) ** 2), self.cfg.max_depth)
+            keep = (self.instances[src] == self.instances[dst]) & (value > sink[dst])
+            src, dst, value = src[keep], dst[keep], value[keep]
+            order = np.lexsort((value, dst))  # per destination, the strongest demand last
+            last = order[np.r_[dst[order][1:] != dst[order][:-1], True]] if len(order) else order
+            sink[dst[last]] = value[last]
+            direction[dst[last]] = direction[src[last]]
+            vertices[self.index] = self.rest - sink[:, None] * direction
         full = np.zeros(len(vertices))
         full[self.index] = sink
         return Deformation(vertices, full)
