@@ -340,7 +340,7 @@ def test_mocap_keypoint_faults_and_stamps_jumping_back(bag_factory, run_mono3d, 
     messages += [m for i in range(3) for m in frame(i, len(plan) + i, good)]  # stamps jump back: a bag loop
     listener.subscribe(MarkerArray, "/mocap_node/markers")
     listener.subscribe(DiagnosticArray, "/diagnostics")
-    node = start_node("mocap_node", *REMAP, "-r", "keypoints:=/camera/keypoints")
+    node = start_node("mocap_node", *REMAP, "-r", "keypoints:=/camera/keypoints", "-p", "algorithm:=none")
     listener.wait_for_publisher("/mocap_node/markers")
     replay(run_mono3d, bag_factory(messages))
 

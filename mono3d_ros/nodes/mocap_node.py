@@ -18,7 +18,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from mono3d_ros.labels import INDOOR_DEFORMABLE
 from mono3d_ros.nodes.base import Input, Output, Param, PerceptionNode, run_node
-from mono3d_ros.nodes.contract import Mesh, MocapResult
+from mono3d_ros.nodes.contract import Algorithm, Mesh, MocapResult
 from msg_adapters.markers import delete_all_marker, marker_array, sphere_list_marker, triangle_list_marker
 from msg_adapters.poses import points_to_pose_array
 
@@ -44,6 +44,11 @@ class MocapNode(PerceptionNode):
         Output("joints", PoseArray, "3-D joints of every person, camera frame"),
         Output("scene_mesh", Marker, "the full deformed scene (TRIANGLE_LIST), when it changes", latched=True),
     )
+
+    def make_algorithm(self, params: dict[str, Any]) -> Algorithm:
+        from mono3d_ros.mocap.node_algorithm import make  # torch and the body model are imported only here
+
+        return make(params)
 
     def to_messages(self, result: MocapResult, header: Header) -> dict[str, Any]:
         markers = [delete_all_marker(header)]

@@ -17,7 +17,7 @@ from std_msgs.msg import Header, UInt8MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from mono3d_ros.nodes.base import Input, Output, Param, PerceptionNode, run_node
-from mono3d_ros.nodes.contract import OccupancyResult
+from mono3d_ros.nodes.contract import Algorithm, OccupancyResult
 from mono3d_ros.labels import SSC_CLASSES, SSC_PALETTE
 from msg_adapters.markers import cube_list_marker, delete_all_marker, marker_array
 from msg_adapters.multiarray import numpy_to_multiarray
@@ -42,6 +42,11 @@ class OccupancyNode(PerceptionNode):
         Output("grid", UInt8MultiArray, "dense class ids, layout dims x, y, z"),
         Output("markers", MarkerArray, "one CUBE_LIST per class"),
     )
+
+    def make_algorithm(self, params: dict[str, Any]) -> Algorithm:
+        from mono3d_ros.occupancy.plugin import make  # torch is imported only here
+
+        return make(params)
 
     def to_messages(self, result: OccupancyResult, header: Header) -> dict[str, Any]:
         return {"voxels": xyz_to_pointcloud2(result.centres, header, label=result.labels, density=result.density),
