@@ -67,11 +67,11 @@ def _force_density(model: OccupancyNet, value: float, cls: int = 7) -> None:
         model.semantic_out.bias[cls] = 5.0
 
 
-@pytest.mark.parametrize("coarse", [False, True])
-def test_grid_query_labels_only_the_frustum(coarse):
+@pytest.mark.parametrize("levels", [1, 2, 3])
+def test_grid_query_labels_only_the_frustum(levels):
     model = _model("mtocc")
     _force_density(model, 2.0)
-    query = GridQuery(SPEC, CAM, 8, chunk=4096, coarse_to_fine=coarse)
+    query = GridQuery(SPEC, CAM, 8, chunk=4096, levels=levels)
     res = query(model, _encode(model), threshold=1.0)
     fov = frustum_mask(SPEC, CAM)
     assert res.labels.shape == SPEC.shape and 0 < fov.mean() < 1
@@ -86,7 +86,7 @@ def test_grid_query_labels_only_the_frustum(coarse):
 def test_coarse_to_fine_queries_fewer_points_on_sparse_scene():
     model = _model("s4c")
     _force_density(model, 0.01)  # empty space everywhere: only the coarse level is queried
-    direct, c2f = GridQuery(SPEC, CAM, 8), GridQuery(SPEC, CAM, 8, coarse_to_fine=True)
+    direct, c2f = GridQuery(SPEC, CAM, 8), GridQuery(SPEC, CAM, 8, levels=2)
     state = _encode(model)
     a, b = direct(model, state, 1.0), c2f(model, state, 1.0)
     assert np.array_equal(a.labels, b.labels)
@@ -96,7 +96,7 @@ def test_coarse_to_fine_queries_fewer_points_on_sparse_scene():
 def test_predictor_resizes_and_accepts_external_semantics():
     model = _model("mtocc")
     _force_density(model, 2.0)
-    pred = OccupancyPredictor(model, Segmenter(), (W, H), threshold=1.0, spec=SPEC, coarse_to_fine=False)
+    pred = OccupancyPredictor(model, Segmenter(), (W, H), threshold=1.0, spec=SPEC, levels=1)
     big = CAM.scaled(2 * W, 2 * H)
     res = pred.predict(np.zeros((2 * H, 2 * W, 3), np.uint8), big, semantic=np.full((2 * H, 2 * W), 7, np.uint8))
     assert np.array_equal(res.labels > 0, frustum_mask(SPEC, CAM.scaled(W, H)))
@@ -184,7 +184,7 @@ def test_grid_in_camera_axes_windows_along_optical_z():
     model = _model("mtocc")
     _force_density(model, 2.0)
     cam_axes = GridSpec(origin=(-3.2, -1.6, 0.0), voxel_size=0.2, shape=(32, 16, 32), grid_to_camera=np.eye(4))
-    res = GridQuery(cam_axes, CAM, 8, coarse_to_fine=True)(model, _encode(model), threshold=1.0)
+    res = GridQuery(cam_axes, CAM, 8, levels=2)(model, _encode(model), threshold=1.0)
     assert np.array_equal(res.labels > 0, frustum_mask(cam_axes, CAM))
     with pytest.raises(ValueError):
         GridQuery(GridSpec(origin=(0, 0, 0), shape=(32, 16, 12), grid_to_camera=np.eye(4)), CAM, 8)

@@ -21,7 +21,7 @@ import torch
 from mono3d_ros.bench.report import add_json_argument, emit, format_table
 from mono3d_ros.camera import PinholeCamera
 from mono3d_ros.errors import UserError
-from mono3d_ros.labels import SSC_CLASSES, colorize
+from mono3d_ros.labels import SSC_CLASSES, SSC_ID, colorize
 
 SKIP_FIELDS = {"name", "seed"}
 
@@ -98,6 +98,7 @@ def _picture(path: Path, title: str, rgb: np.ndarray, pred: np.ndarray, gt: np.n
 def run(args: argparse.Namespace) -> int:
     from mono3d_ros.occupancy.checkpoint import build_model, read_checkpoint
     from mono3d_ros.occupancy.data import cached_samples
+    from mono3d_ros.occupancy.evaluate import VoxelMetrics
     from mono3d_ros.occupancy.grid import GridQuery, GridSpec
     from mono3d_ros.occupancy.predictor import OccupancyPredictor
     from mono3d_ros.occupancy.pseudo import prepare
@@ -161,6 +162,15 @@ def run(args: argparse.Namespace) -> int:
         flat[f"{name}.occupied_voxels_disagreeing_c2f"] = int((direct != result.labels)[either].sum())
         if args.png_dir is not None and first.voxels is not None:
             _picture(args.png_dir / f"occupancy_{name}.png", name, first.rgb[0], result.labels, first.voxels)
+    trivial = VoxelMetrics(spec.voxel_size)  # reference: every FOV voxel occupied by the most common class
+    for smp in samples:
+        if smp.voxels is not None:
+            trivial.update(np.where(smp.fov, np.uint8(SSC_ID["building"]), np.uint8(0)), smp.voxels, smp.fov)
+    ref = trivial.compute()
+    rows.append({"method": "all-building", **{k: v for r, m in ref.items()
+                                               for k, v in ((f"iou_{r:g}m", m["iou"]), (f"miou_{r:g}m", m["miou"]))}})
+    for r, m in ref.items():
+        flat[f"all-building.iou_{r:g}m"], flat[f"all-building.miou_{r:g}m"] = m["iou"], m["miou"]
     flat.update({"samples": len(samples), "seeds": " ".join(map(str, args.seeds)), "threads": args.threads})
     print(format_table(rows, title=f"occupancy on held-out drives (preset {args.preset}, seeds {args.seeds})"))
     emit(class_rows, flat, args.json, title="per-class IoU at 51.2 m")

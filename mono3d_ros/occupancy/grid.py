@@ -108,35 +108,35 @@ def _windows(spec: GridSpec, camera: PinholeCamera, window: int) -> _Windows:
 class GridQuery:
     """Precomputed query layout for one grid and camera; :meth:`__call__` runs it for one encoded image.
 
-    ``coarse_to_fine``: first query a grid of twice the voxel size, label it with the threshold, then query
-    at full resolution only the windows touching coarse voxels whose 3x3x3 neighbourhood is not uniform
-    (an occupancy or class boundary); elsewhere every fine voxel takes its parent's density and class.
-    Work then grows with the surface, not the volume, of the scene.  It is an approximation (thin
-    structures inside one uniform neighbourhood are lost); the benchmark reports its agreement with the
-    direct query.
+    ``levels`` > 1 is coarse-to-fine: the grid with ``2**(levels-1)`` times the voxel size is queried
+    in full and labelled with the threshold; each finer level then queries only the windows touching
+    parent voxels whose 3x3x3 neighbourhood is not uniform (an occupancy or class boundary), elsewhere
+    a voxel takes its parent's density and class.  Work then grows with the surface, not the volume, of
+    the scene.  It is an approximation (thin structures inside a uniform neighbourhood are lost); the
+    benchmark reports its agreement with the direct query (``levels=1``).
     """
 
     def __init__(self, spec: GridSpec, camera: PinholeCamera, window: int = 8, chunk: int = 131072,
-                 coarse_to_fine: bool = False) -> None:
+                 levels: int = 1) -> None:
+        if levels < 1 or any(n % 2 ** (levels - 1) for n in spec.shape):
+            raise ValueError(f"grid sizes {spec.shape} must be divisible by 2^(levels-1) = {2 ** (levels - 1)}")
         self.spec, self.camera, self.window, self.chunk = spec, camera, window, chunk
         self.fov = frustum_mask(spec, camera)
         self.centres = spec.centres_camera().astype(np.float32)
-        self.fine = _windows(spec, camera, window)
-        self.coarse = None
-        if coarse_to_fine:
-            if any(n % 2 for n in spec.shape):
-                raise ValueError(f"coarse-to-fine needs even grid sizes, got {spec.shape}")
-            self.coarse_spec = GridSpec(spec.origin, 2 * spec.voxel_size, tuple(n // 2 for n in spec.shape),
-                                        spec.grid_to_camera)
-            self.coarse = _windows(self.coarse_spec, camera, window)
-            X, Y, Z = spec.shape
-            ijk = np.stack(np.unravel_index(self.fine.index.numpy(), (X, Y, Z)), axis=-1) // 2
-            self.parent = torch.from_numpy(np.ravel_multi_index(tuple(np.moveaxis(ijk, -1, 0)), self.coarse_spec.shape))
+        self.specs = [GridSpec(spec.origin, spec.voxel_size * 2 ** k, tuple(n // 2 ** k for n in spec.shape),
+                               spec.grid_to_camera) for k in range(levels)]
+        self.windows = [_windows(s, camera, window) for s in self.specs]
+        self.parents = []  # per level below the coarsest: flat parent id of every voxel of every window
+        for k in range(levels - 1):
+            ijk = np.stack(np.unravel_index(self.windows[k].index.numpy(), self.specs[k].shape), axis=-1) // 2
+            flat = np.ravel_multi_index(tuple(np.moveaxis(ijk, -1, 0)), self.specs[k + 1].shape)
+            self.parents.append(torch.from_numpy(flat))
+        self.last_points = 0
 
     @property
     def num_points(self) -> int:
         """Points of a direct (single-level) query."""
-        return int(self.fine.points.shape[0] * self.window)
+        return int(self.windows[0].points.shape[0] * self.window)
 
     def _query(self, model: OccupancyNet, state: FieldState, win: _Windows, rows: torch.Tensor | None,
                density: torch.Tensor, classes: torch.Tensor) -> int:
@@ -153,24 +153,26 @@ class GridQuery:
 
     @torch.no_grad()
     def __call__(self, model: OccupancyNet, state: FieldState, threshold: float) -> GridResult:
-        X, Y, Z = self.spec.shape
-        density = torch.zeros(X * Y * Z)
-        classes = torch.zeros(X * Y * Z, dtype=torch.uint8)
-        if self.coarse is None:
-            self.last_points = self._query(model, state, self.fine, None, density, classes)
-        else:
-            n_coarse = X * Y * Z // 8
-            d_c, c_c = torch.zeros(n_coarse), torch.zeros(n_coarse, dtype=torch.uint8)
-            queried = self._query(model, state, self.coarse, None, d_c, c_c)
-            lab = torch.where(d_c >= threshold, c_c.float() + 1.0, 0.0).reshape(1, 1, *self.coarse_spec.shape)
+        top = len(self.specs) - 1
+        size = int(np.prod(self.specs[top].shape))
+        density, classes = torch.zeros(size), torch.zeros(size, dtype=torch.uint8)
+        queried = self._query(model, state, self.windows[top], None, density, classes)
+        for k in range(top - 1, -1, -1):
+            shape = self.specs[k + 1].shape
+            lab = torch.where(density >= threshold, classes.float() + 1.0, 0.0).reshape(1, 1, *shape)
             hi = torch.nn.functional.max_pool3d(lab, 3, 1, 1)
             lo = -torch.nn.functional.max_pool3d(-lab, 3, 1, 1)
-            cand = (hi != lo).reshape(-1)
-            parent = self.parent
-            density[self.fine.index.reshape(-1)] = d_c[parent.reshape(-1)]
-            classes[self.fine.index.reshape(-1)] = c_c[parent.reshape(-1)]
-            rows = torch.nonzero(cand[parent].any(dim=1)).reshape(-1)
-            self.last_points = queried + self._query(model, state, self.fine, rows, density, classes)
+            boundary = (hi != lo).reshape(-1)
+            win, parent = self.windows[k], self.parents[k]
+            fine_d = torch.zeros(int(np.prod(self.specs[k].shape)))
+            fine_c = torch.zeros(len(fine_d), dtype=torch.uint8)
+            fine_d[win.index.reshape(-1)] = density[parent.reshape(-1)]
+            fine_c[win.index.reshape(-1)] = classes[parent.reshape(-1)]
+            rows = torch.nonzero(boundary[parent].any(dim=1)).reshape(-1)
+            queried += self._query(model, state, win, rows, fine_d, fine_c)
+            density, classes = fine_d, fine_c
+        self.last_points = queried
+        X, Y, Z = self.spec.shape
         density_np = density.numpy().reshape(X, Y, Z)
         classes_np = classes.numpy().reshape(X, Y, Z)
         labels = np.where(density_np >= threshold, classes_np, 0).astype(np.uint8)

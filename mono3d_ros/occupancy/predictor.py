@@ -27,30 +27,33 @@ class OccupancyPredictor:
     """A trained field plus the grid geometry, density threshold and cached query layouts."""
 
     def __init__(self, model: OccupancyNet, segmenter: Segmenter | None, input_size: tuple[int, int],
-                 threshold: float, spec: GridSpec | None = None, coarse_to_fine: bool = True) -> None:
+                 threshold: float, spec: GridSpec | None = None, levels: int = 3) -> None:
         if model.cfg.semantic_fusion and segmenter is None:
             raise ValueError("a model that fuses semantics needs its segmenter")
         self.model, self.segmenter = model.eval(), segmenter
         self.input_size = (int(input_size[0]), int(input_size[1]))
         self.threshold = float(threshold)
         self.spec = spec or GridSpec()
-        self.coarse_to_fine = coarse_to_fine
+        self.levels = levels
         self._queries: dict[tuple, GridQuery] = {}
 
     @classmethod
     def from_checkpoint(cls, path: Path = DEFAULT_WEIGHTS, threshold: float | None = None,
-                        spec: GridSpec | None = None, coarse_to_fine: bool = True) -> "OccupancyPredictor":
-        """Load a checkpoint; ``threshold`` None keeps the one chosen on validation at training time."""
+                        spec: GridSpec | None = None, levels: int = 3) -> "OccupancyPredictor":
+        """Load a checkpoint; ``threshold`` None keeps the one chosen on validation at training time.
+
+        ``levels``: coarse-to-fine levels of :class:`~mono3d_ros.occupancy.grid.GridQuery` (1 = direct query).
+        """
         ckpt = read_checkpoint(path)
         model, segmenter = build_model(ckpt)
         return cls(model, segmenter, tuple(ckpt["input_size"]), ckpt["threshold"] if threshold is None else threshold,
-                   spec, coarse_to_fine)
+                   spec, levels)
 
     def _query(self, camera: PinholeCamera) -> GridQuery:
         key = (camera.width, camera.height, tuple(np.round(camera.K.ravel(), 6)))
         if key not in self._queries:
             self._queries = {key: GridQuery(self.spec, camera, self.model.cfg.attention_window,
-                                            coarse_to_fine=self.coarse_to_fine)}
+                                            levels=self.levels)}
         return self._queries[key]
 
     @torch.no_grad()
