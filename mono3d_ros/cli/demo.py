@@ -5,7 +5,8 @@ exists): start its nodes as ``mono3d run`` does, start ``mono3d record`` on thei
 ``/diagnostics``, wait until the graph is connected, replay the bag in real time with ``--clock`` (the
 demo's nodes run with ``use_sim_time``, so their diagnostics are stamped in bag time), let the nodes
 finish, stop everything and write ``out/demo/report.md`` with PNG previews.  Inputs for the previews are
-read from the input bag itself, so the recording holds only what the nodes produced.
+read from the input bag itself, so the recording holds only what the nodes produced.  A mocap_node with no
+``scene_mesh`` gets the indoor bag's latched scan mesh, exported to PLY (the simulated pre-scan).
 """
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
 
@@ -27,6 +29,7 @@ if TYPE_CHECKING:
 
 DEFAULT_OUT = Path("out/demo")
 SETTLE_S = 1.0
+IDLE_TIMEOUT_S = 20.0
 INPUT_NAMES = ("image", "camera_info", "semantic", "keypoints", "person_mask")
 
 
@@ -35,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="report folder (default: %(default)s)")
     parser.add_argument("--duration", type=float, default=None, metavar="S",
                         help="replay at most S seconds of each bag (default: the config's duration_s)")
-    parser.add_argument("--ready-timeout", type=float, default=45.0, metavar="S",
+    parser.add_argument("--ready-timeout", type=float, default=90.0, metavar="S",
                         help="give up if the nodes and the recorder are not connected after S seconds")
 
 
@@ -68,6 +71,32 @@ def plan(specs: Sequence[NodeSpec], optional: Sequence[Path]) -> tuple[list[tupl
     return runs, notes
 
 
+def with_scan_mesh(spec: NodeSpec, bag: Path, out: Path) -> NodeSpec:
+    """mocap_node without a ``scene_mesh``: give it the bag's latched scan mesh (the simulated pre-scan,
+    undeformed, camera frame) as PLY + per-vertex labels, if the bag carries one."""
+    from mono3d_ros.bag.reader import BagReader
+    from mono3d_ros.bag.writer import typestore
+
+    if spec.executable != "mocap_node" or spec.parameters.get("scene_mesh"):
+        return spec
+    from mono3d_ros.sim.indoor_bag import SCENE_FACES_TOPIC, SCENE_VERTICES_TOPIC, scene_mesh_from_messages
+
+    with BagReader(bag) as reader:
+        if not {SCENE_VERTICES_TOPIC, SCENE_FACES_TOPIC} <= set(reader.topics):
+            return spec
+        latched = {raw.topic: typestore().deserialize_cdr(raw.data, raw.msgtype)
+                   for raw in reader.messages([SCENE_VERTICES_TOPIC, SCENE_FACES_TOPIC])}
+    import numpy as np
+    import trimesh
+
+    scene = scene_mesh_from_messages(latched[SCENE_VERTICES_TOPIC], latched[SCENE_FACES_TOPIC])
+    mesh_path, labels_path = out / f"{bag.name}_scene.ply", out / f"{bag.name}_scene_labels.npy"
+    trimesh.Trimesh(scene["vertices"], scene["faces"], process=False).export(mesh_path)
+    np.save(labels_path, scene["labels"])
+    return replace(spec, parameters={**spec.parameters, "scene_mesh": str(mesh_path.resolve()),
+                                     "scene_labels": str(labels_path.resolve())})
+
+
 def _wait_until_connected(specs: Sequence[NodeSpec], outputs: Sequence[str], timeout_s: float,
                           nodes: NodeProcesses, recorder: subprocess.Popen) -> None:
     """Every node on the graph and every output subscribed by the recorder (lazy nodes work only then)."""
@@ -92,6 +121,33 @@ def _wait_until_connected(specs: Sequence[NodeSpec], outputs: Sequence[str], tim
             time.sleep(0.1)
 
 
+def _wait_until_idle(specs: Sequence[NodeSpec], timeout_s: float) -> None:
+    """Until every node's /diagnostics accounts for each frame it received (processed, dropped, skipped or
+    still waiting for partners), so the last frame's outputs are recorded; gives up after ``timeout_s``."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+
+    from mono3d_ros.bag.ros import ros_node
+
+    idle: dict[str, bool] = {}
+
+    def on_diagnostics(array: DiagnosticArray) -> None:
+        for status in array.status:
+            v = {kv.key: kv.value for kv in status.values}
+            counts = [int(v.get(k, 0)) for k in ("frames_processed", "frames_dropped", "frames_skipped",
+                                                 "frames_waiting_for_partners")]
+            idle[status.hardware_id.lstrip("/")] = int(v.get("frames_received", 0)) == sum(counts)
+
+    with ros_node("mono3d_demo_idle") as probe:
+        probe.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 10)
+        executor = SingleThreadedExecutor(context=probe.context)
+        executor.add_node(probe)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and not all(idle.get(s.name) for s in specs):
+            executor.spin_once(timeout_sec=0.1)
+        executor.shutdown()
+
+
 def _run_bag(bag: Path, specs: list[NodeSpec], out: Path, duration: float | None,
              ready_timeout: float) -> "RunResult":
     from mono3d_ros.bag.reader import BagReader
@@ -102,6 +158,7 @@ def _run_bag(bag: Path, specs: list[NodeSpec], out: Path, duration: float | None
     inputs = sorted({s.remap.get(n, f"/{n}") for s in specs for n in INPUT_NAMES} & bag_topics)
     if not inputs:
         raise UserError(f"bag {bag} has none of the topics the nodes subscribe to")
+    specs = [with_scan_mesh(s, bag, out) for s in specs]
     recording = out / f"record_{bag.name}"
     if recording.exists():
         shutil.rmtree(recording)
@@ -123,7 +180,8 @@ def _run_bag(bag: Path, specs: list[NodeSpec], out: Path, duration: float | None
             result.replay_lines = (replay.stdout + replay.stderr).strip().splitlines()
             if replay.returncode != 0:
                 raise UserError(f"replay of {bag} failed: {(replay.stderr.strip().splitlines() or ['?'])[-1]}")
-            time.sleep(2.0)  # the last frames finish processing; one more /diagnostics period
+            _wait_until_idle(specs, IDLE_TIMEOUT_S)
+            time.sleep(0.5)  # the recorder receives what was published last
         finally:
             if recorder.poll() is None:
                 recorder.send_signal(signal.SIGINT)

@@ -50,7 +50,8 @@ def save_voxel_bev(path: Path, voxels: np.ndarray) -> str:
 
 def save_joint_overlay(path: Path, rgb: np.ndarray, joints: np.ndarray, camera: PinholeCamera) -> str:
     """Camera-frame joints (N, 3) projected onto the image."""
-    fig, ax = plt.subplots(figsize=(rgb.shape[1] / 100, rgb.shape[0] / 100), dpi=100)
+    zoom = max(1.0, 640 / rgb.shape[1])  # small sample images: enlarge so the joints stay readable
+    fig, ax = plt.subplots(figsize=(zoom * rgb.shape[1] / 100, zoom * rgb.shape[0] / 100), dpi=100)
     ax.imshow(rgb)
     in_front = joints[:, 2] > 0 if len(joints) else np.zeros(0, bool)
     if in_front.any():
