@@ -26,6 +26,9 @@ def test_default_demo_runs_end_to_end(tmp_path, run_mono3d, monkeypatch):
     assert (tmp_path / "demo" / "record_drive_source" / "metadata.yaml").is_file()
     assert "depth_tta_node:" in result.stdout and "latency mean" in result.stdout
     assert "Traceback" not in result.stderr
+    if (ROOT / "bags" / "indoor_sit" / "metadata.yaml").is_file():  # mocap gets the bag's scan mesh
+        assert "## `bags/indoor_sit` through mocap_node" in report
+        assert (tmp_path / "demo" / "indoor_sit_scene.ply").stat().st_size > 1000
 
 
 def test_demo_with_a_plugged_in_algorithm_draws_its_outputs(tmp_path, run_mono3d, bag_factory, monkeypatch):
