@@ -1,16 +1,14 @@
 """Ground-truth deformation of soft furniture under bodies: Gaussian falloff of the penetration depth.
 
-Deliberately *not* ARAP (the MoCap stage 3 solver), so recovering it is a real test.  Each deformable
-scene vertex k moves inwards by a depth ``D_k``.  A body vertex b lying behind the
-surface (``(b - s) . n_s < 0`` for each of its 4 nearest deformed scene vertices s; the shallowest one
-counts) by ``e_b`` demands that s sink by
+Deliberately *not* ARAP (the MoCap stage 3 solver), so recovering it is a real test.  Each deformable scene
+vertex k moves inwards along its rest normal by a depth ``D_k``.  A body vertex b lying behind the surface
+(``(b - s) . n_s < 0`` for each of its 4 nearest deformed scene vertices s; the shallowest one counts, which
+keeps points near a cushion's edge from being judged against the wrong side) by ``e_b`` demands that s sink by
 ``D_s + e_b``; that demand spreads over the same furniture instance with a Gaussian of the Euclidean rest
 distance, ``D_k >= (D_s + e_b) exp(-|x_k - x_s|^2 / (2 sigma^2))`` (the envelope of the demands, like a foam
-that dents under each point of the body and is smooth around it), along the push direction of the strongest
-demand (the rest normal at its source: a seat pressed from above sinks straight down, its front face too, so
-box edges do not fold).  A few passes against the deformed
-surface remove what the previous pass left (depths measured along the push directions, so the passes cannot
-feed back through turning normals); compression is capped at ``max_depth``.  Rigid classes never move.
+that dents under each point of the body and is smooth around it).  A few passes against the deformed surface
+remove what the previous pass left (depths measured along the push directions, so the passes cannot feed back
+through turning normals); compression is capped at ``max_depth``.  Rigid classes never move.
 """
 from __future__ import annotations
 
@@ -86,13 +84,12 @@ class SoftFurniture:
     def deform(self, bodies: np.ndarray) -> Deformation:
         """Deformed scene for the body vertices ``bodies`` (N, 3) of all people of a frame (room frame)."""
         sink = np.zeros(len(self.index))
-        direction = self.normals.copy()  # push direction per vertex: the normal of the demand that moved it
         vertices = self.scene.vertices.copy()
         if len(self.index) == 0 or len(bodies) == 0:
             return Deformation(vertices, np.zeros(len(vertices)))
         reach = 3.0 * self.cfg.sigma
         for _ in range(self.cfg.iterations):
-            depth, nearest = self.penetration(vertices, bodies, direction)
+            depth, nearest = self.penetration(vertices, bodies, self.normals)
             inside = depth > _TOLERANCE
             if not inside.any():
                 break
@@ -105,12 +102,8 @@ class SoftFurniture:
             dist = np.concatenate([pairs.data, np.zeros(len(sources))])
             value = np.minimum(best[src] * np.exp(-0.5 * (dist / self.cfg.sigma) ** 2), self.cfg.max_depth)
             keep = (self.instances[src] == self.instances[dst]) & (value > sink[dst])
-            src, dst, value = src[keep], dst[keep], value[keep]
-            order = np.lexsort((value, dst))  # per destination, the strongest demand last
-            last = order[np.r_[dst[order][1:] != dst[order][:-1], True]] if len(order) else order
-            sink[dst[last]] = value[last]
-            direction[dst[last]] = direction[src[last]]
-            vertices[self.index] = self.rest - sink[:, None] * direction
+            np.maximum.at(sink, dst[keep], value[keep])
+            vertices[self.index] = self.rest - sink[:, None] * self.normals
         full = np.zeros(len(vertices))
         full[self.index] = sink
         return Deformation(vertices, full)
