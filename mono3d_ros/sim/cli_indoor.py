@@ -70,7 +70,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                 continue
             default = f.default
             options.add_argument(f"--{group}-{f.name.replace('_', '-')}", dest=f"{group}__{f.name}",
-                                 type=_parser_of(str(f.type)), default=default,
+                                 type=_parser_of(str(f.type)), default=default, metavar=f.name.upper(),
                                  help=f"default: {'from room/seed' if default is None else default}")
 
 
