@@ -141,3 +141,16 @@ def test_own_checkpoint_roundtrip_and_errors(tmp_path):
         load_checkpoint(tmp_path / "cut.pt")
     with pytest.raises(UserError, match="not found"):
         load_checkpoint(tmp_path / "none.pt")
+
+
+@pytest.mark.parametrize("name,head,pose", [("depth_sup_lite.pt", "metric", False),
+                                             ("depth_selfsup_lite.pt", "disparity", True)])
+def test_shipped_weights_load_with_their_metadata(name, head, pose):
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "mono3d_ros" / "weights" / name
+    ckpt = load_checkpoint(path)
+    assert path.stat().st_size < 2.5e6
+    assert ckpt.arch.head == head and ckpt.has_pose == pose and ckpt.input_size == (320, 96)
+    assert ckpt.source_focal_px == pytest.approx(720 * 320 / 1242, rel=1e-3) and ckpt.source_camera_height_m == 1.65
+    assert ckpt.training_command.startswith(f"mono3d train depth --mode {'supervised' if not pose else 'selfsupervised'}")
