@@ -62,6 +62,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speed-frames", type=int, default=50)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--channels-last", action="store_true", help="run the networks in NHWC memory format")
+    parser.add_argument("--no-bn-update", action="store_true",
+                        help="keep BatchNorm statistics frozen during adaptation (authors: updated, batch 1)")
     parser.add_argument("--plot", type=Path, default=Path("out/bench_depth_accumulated_rmse.png"))
     add_json_argument(parser)
 
@@ -171,7 +173,8 @@ def run(args: argparse.Namespace) -> int:
     if args.frames < 2:
         raise UserError("--frames must be at least 2")
     sup, selfsup = load_checkpoint(args.sup), load_checkpoint(args.selfsup)
-    base = TTAConfig(lr=args.lr, steps=args.steps, delayed=args.delayed, channels_last=args.channels_last)
+    base = TTAConfig(lr=args.lr, steps=args.steps, delayed=args.delayed, channels_last=args.channels_last,
+                     update_bn_stats=not args.no_bn_update)
     specs = args.domain or list(DEFAULT_DOMAINS)
     print(f"rendering {len(specs)} shifted domains + source, {args.frames} frames each", flush=True)
     domains = [render(s, args.frames) for s in specs]
