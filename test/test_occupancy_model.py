@@ -206,3 +206,14 @@ def test_node_plugin_returns_occupancy_result(tmp_path):
     assert res.grid.shape == (32, 16, 32) and res.origin == pytest.approx((-3.1, -1.5, 0.1))
     assert len(res.centres) == int((res.grid > 0).sum()) and (res.labels == 7).all()
     assert algo.diagnostics()["density_threshold"] == 1.0
+
+
+def test_shipped_weights_load_and_predict():
+    from mono3d_ros.occupancy.predictor import DEFAULT_WEIGHTS
+
+    pred = OccupancyPredictor.from_checkpoint(DEFAULT_WEIGHTS, spec=SPEC, levels=1)
+    assert pred.model.cfg.semantic_fusion and pred.segmenter is not None and pred.input_size == (320, 96)
+    cam = PinholeCamera.from_fov(320, 96, 185.5)
+    res = pred.predict(np.full((96, 320, 3), 128, np.uint8), cam)
+    assert res.labels.shape == SPEC.shape and np.isfinite(res.density).all()
+    assert (res.density[~frustum_mask(SPEC, cam)] == 0).all()

@@ -116,7 +116,7 @@ class GridQuery:
     benchmark reports its agreement with the direct query (``levels=1``).
     """
 
-    def __init__(self, spec: GridSpec, camera: PinholeCamera, window: int = 8, chunk: int = 131072,
+    def __init__(self, spec: GridSpec, camera: PinholeCamera, window: int = 8, chunk: int = 16384,
                  levels: int = 1) -> None:
         if levels < 1 or any(n % 2 ** (levels - 1) for n in spec.shape):
             raise ValueError(f"grid sizes {spec.shape} must be divisible by 2^(levels-1) = {2 ** (levels - 1)}")
