@@ -217,3 +217,24 @@ def test_shipped_weights_load_and_predict():
     res = pred.predict(np.full((96, 320, 3), 128, np.uint8), cam)
     assert res.labels.shape == SPEC.shape and np.isfinite(res.density).all()
     assert (res.density[~frustum_mask(SPEC, cam)] == 0).all()
+
+
+def test_sample_from_frames_rebases_poses_to_the_front_camera_at_t():
+    from types import SimpleNamespace
+
+    from mono3d_ros.occupancy.data import sample_from_frames
+
+    def cam(x: float) -> SimpleNamespace:
+        T = np.eye(4)
+        T[:3, 3] = (x, 2.0, 1.5)
+        return SimpleNamespace(rgb=np.zeros((H, W, 3), np.uint8), camera=CAM, T_world_cam=T,
+                               semantic=np.zeros((H, W), np.uint8), depth=np.ones((H, W), np.float32))
+
+    frames = [SimpleNamespace(cameras={"camera": cam(10.0), "stereo_right": cam(10.5)}, voxels=None),
+              SimpleNamespace(cameras={"camera": cam(11.0), "stereo_right": cam(11.5)}, voxels=None)]
+    s = sample_from_frames(frames, views=("camera", "stereo_right"))
+    assert s.num_views == 4 and s.images().shape == (4, 3, H, W)
+    assert np.allclose(s.cam_to_ref[0], np.eye(4))
+    assert np.allclose(s.cam_to_ref[:, 0, 3], [0.0, 0.5, 1.0, 1.5]) and np.allclose(s.cam_to_ref[:, 1:3, 3], 0)
+    with pytest.raises(UserError):
+        sample_from_frames(frames, views=("camera",), with_voxels=True)
