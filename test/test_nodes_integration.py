@@ -267,10 +267,13 @@ def test_params_file_lazy_mode_services_and_failed_algorithm(tmp_path, bag_facto
                       "-r", f"camera_info:={INFO}")
     bag = bag_factory([m for i in range(6) for m in _frame(i)])
     replay(run_mono3d, bag)  # nobody subscribes to the outputs: lazy, no work
-    assert listener.wait_for(lambda: int(listener.diagnostics("depth_tta_node").get("frames_skipped", 0)) >= 4), \
-        (listener.diagnostics("depth_tta_node"), node.stop())
+    def all_skipped() -> bool:  # every received frame skipped for want of subscribers (none in flight)
+        d = listener.diagnostics("depth_tta_node")
+        return int(d.get("frames_received", 0)) >= 4 and d.get("skipped_no_subscribers") == d["frames_received"]
+
+    assert listener.wait_for(all_skipped), (listener.diagnostics("depth_tta_node"), node.stop())
     diag = listener.diagnostics("depth_tta_node")
-    assert diag["skipped_no_subscribers"] == diag["frames_received"] and diag["frames_processed"] == "0"
+    assert diag["frames_processed"] == "0"
     assert "algorithm failed to load" in diag["_message"] and "/nope/model.pt" in diag["_message"]
     client = listener.node.create_client(Trigger, "/depth_tta_node/reset")
     assert client.wait_for_service(timeout_sec=10)
