@@ -29,7 +29,7 @@ def test_run_starts_all_nodes_and_stops_cleanly(start_mono3d, listener, sig):
     run = start_mono3d("run", "--config", ROOT / "config" / "demo.yaml")
     names = {"depth_tta_node", "occupancy_node", "mocap_node"}
     assert _wait_for_nodes(listener, names), run.stop()
-    assert run.stop(sig) == 0
+    assert run.stop(sig) == 0, run.stderr[-3000:]
     assert "mono3d run: stopped" in run.stdout
     assert "Traceback" not in run.stderr, run.stderr
     assert listener.wait_for(lambda: not names & set(listener.node.get_node_names()), 15)

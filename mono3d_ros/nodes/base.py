@@ -460,6 +460,9 @@ def run_node(node_class: type[PerceptionNode], args: Sequence[str] | None = None
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():  # a real error; otherwise a signal shut ROS down while the node was starting
+            raise
     finally:
         if node is not None:
             node.close()
