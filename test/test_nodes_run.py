@@ -1,6 +1,7 @@
 """`mono3d run`: starts every configured node as its own process, forwards signals, isolates crashes."""
 from __future__ import annotations
 
+import re
 import signal
 import time
 from pathlib import Path
@@ -32,7 +33,8 @@ def test_run_starts_all_nodes_and_stops_cleanly(start_mono3d, listener, sig):
     assert run.stop(sig) == 0, run.stderr[-3000:]
     assert "mono3d run: stopped" in run.stdout
     assert "Traceback" not in run.stderr, run.stderr
-    assert listener.wait_for(lambda: not names & set(listener.node.get_node_names()), 15)
+    pids = [int(pid) for pid in re.findall(r"\(pid (\d+)\)", run.stdout)]
+    assert len(pids) == 3 and not any(Path(f"/proc/{pid}").exists() for pid in pids)  # every node process ended
 
 
 def test_a_crashing_node_does_not_take_down_the_others(tmp_path, start_mono3d, listener):
