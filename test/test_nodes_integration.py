@@ -238,8 +238,10 @@ def test_slow_algorithm_drops_stale_frames_and_counts_them(bag_factory, run_mono
 
     def settled() -> bool:  # every received frame accounted for, and the newest one published
         d = {k: int(v) for k, v in listener.diagnostics("depth_tta_node").items() if k.startswith("frames_")}
-        return (d.get("frames_received", 0) >= 25 and bool(depth) and d["frames_received"] ==
-                d["frames_processed"] + d["frames_dropped"] + d["frames_skipped"] == len(depth) + d["frames_dropped"])
+        accounted = d.get("frames_processed", 0) + d.get("frames_dropped", 0) + d.get("frames_skipped", 0) \
+            + d.get("frames_waiting_for_partners", 0)
+        return d.get("frames_received", 0) >= 25 and d["frames_received"] == accounted \
+            and len(depth) == d["frames_processed"] > 0
 
     assert listener.wait_for(settled), listener.diagnostics("depth_tta_node")
     diag = listener.diagnostics("depth_tta_node")
