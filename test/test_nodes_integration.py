@@ -201,7 +201,7 @@ def test_bad_input_is_skipped_counted_and_the_node_recovers(bag_factory, run_mon
     time.sleep(0.4)
     stamps = [stamp_to_ns(m.header.stamp) for m in depth]
     assert set(stamps) <= set(good) and stamps == sorted(stamps)
-    assert START + 16 * PERIOD in stamps  # publishes again after the bad frames
+    assert sum(s >= START + 12 * PERIOD for s in stamps) >= 4  # publishes again after the bad frames
     for m in depth:
         assert (m.header.frame_id, m.encoding, m.width, m.height) == ("camera_optical_frame", "32FC1", W, H)
         i = (stamp_to_ns(m.header.stamp) - START) // PERIOD
