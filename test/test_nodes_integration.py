@@ -211,7 +211,8 @@ def test_bad_input_is_skipped_counted_and_the_node_recovers(bag_factory, run_mon
     diag = listener.diagnostics("depth_tta_node")
     for cause in ("no_camera_info_yet", "encoding", "size_mismatch", "invalid_camera_info",
                   "non_finite_pixels", "empty_image", "image_too_large"):
-        assert int(diag.get(f"skipped_{cause}", 0)) == (2 if cause == "no_camera_info_yet" else 1), (cause, diag)
+        # frames 0-1 come first, while best-effort transport may still lose one
+        assert int(diag.get(f"skipped_{cause}", 0)) in ((1, 2) if cause == "no_camera_info_yet" else (1,)), diag
     assert int(diag["plugin_frames"]) == len(stamps)
     assert float(diag["latency_ms_mean"]) > 0
     assert node.proc.poll() is None  # still alive
