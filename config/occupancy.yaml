@@ -20,5 +20,5 @@ occupancy_node:
     grid_min: [-25.6, -4.4, 0.0]        # camera-frame grid corner (x right, y down, z forward; m)
     grid_shape: [256, 32, 256]          # voxels along x, y, z (SSCBench: 51.2 x 6.4 x 51.2 m)
     voxel_size: 0.2
-    density_threshold: 0.5
+    density_threshold: -1.0
     use_semantic_input: true            # fuse the optional `semantic` topic when published

@@ -32,7 +32,7 @@ class OccupancyNode(PerceptionNode):
         Param("grid_min", [-25.6, -4.4, 0.0], "camera-frame corner of the grid (x right, y down, z forward; m)"),
         Param("grid_shape", [256, 32, 256], "voxels along x, y, z"),
         Param("voxel_size", 0.2, "voxel edge (m)"),
-        Param("density_threshold", 0.5, "density above which a voxel is occupied"),
+        Param("density_threshold", -1.0, "density above which a voxel is occupied (< 0: the checkpoint's validated threshold)"),
         Param("use_semantic_input", True, "fuse the optional 'semantic' topic when it is published"),
     )
     INPUTS = (Input("semantic", "mono8", False, "per-pixel class ids from an external segmenter",
