@@ -270,9 +270,11 @@ def test_params_file_lazy_mode_services_and_failed_algorithm(tmp_path, bag_facto
                       "-r", f"camera_info:={INFO}")
     bag = bag_factory([m for i in range(6) for m in _frame(i)])
     replay(run_mono3d, bag)  # nobody subscribes to the outputs: lazy, no work
-    def all_skipped() -> bool:  # every received frame skipped for want of subscribers (none in flight)
+    def all_skipped() -> bool:  # every paired frame skipped for want of subscribers (none in flight)
         d = listener.diagnostics("depth_tta_node")
-        return int(d.get("frames_received", 0)) >= 4 and d.get("skipped_no_subscribers") == d["frames_received"]
+        # a best-effort camera_info lost right after matching leaves its image waiting for a partner
+        accounted = int(d.get("skipped_no_subscribers", 0)) + int(d.get("frames_waiting_for_partners", 0))
+        return int(d.get("skipped_no_subscribers", 0)) >= 4 and accounted == int(d.get("frames_received", -1))
 
     assert listener.wait_for(all_skipped), (listener.diagnostics("depth_tta_node"), node.stop())
     diag = listener.diagnostics("depth_tta_node")
