@@ -12,6 +12,8 @@ BENCHES: dict[str, tuple[str, str]] = {
     "depth": ("mono3d_ros.bench.depth", "depth TTA ablation on shifted simulated domains"),
     "occupancy": ("mono3d_ros.bench.occupancy", "semantic occupancy IoU/mIoU ablation"),
     "mocap": ("mono3d_ros.bench.mocap", "MoCap PJE/V2V/non-collision ablation"),
+    "real-depth": ("mono3d_ros.bench.real_depth", "real DDAD-rig frame: depth absRel/RMSE vs LiDAR, with/without scale alignment and TTA"),
+    "real-mocap": ("mono3d_ros.bench.real_mocap", "real COCO photos: MoCap stage-1 reprojection error and overlays"),
     "soak": ("mono3d_ros.bench.soak", "long soak of all nodes: memory, latency, drops"),
 }
 main = command_group(BENCHES, "mono3d bench", "Benchmarks (each prints a table; --json PATH writes JSON).")
