@@ -8,6 +8,8 @@ X Y Z INTENSITY in the LiDAR frame).  Camera axes are x right, y down, z forward
 
 Ground truth depth is made as the DDAD benchmark does: LiDAR points of the same sample are moved into
 the camera frame through the calibration extrinsics and z-buffered onto the image (nearest return wins).
+The camera's height above the road comes from a RANSAC plane fitted to the LiDAR returns on the road ahead
+(:func:`camera_height_from_lidar`), since the calibration only gives it above the vehicle frame's origin.
 """
 from __future__ import annotations
 
@@ -58,6 +60,26 @@ def project_to_depth(points_cam: np.ndarray, camera: PinholeCamera, max_depth: f
     np.minimum.at(depth, v * camera.width + u, z)
     depth[~np.isfinite(depth)] = 0.0
     return depth.reshape(camera.height, camera.width).astype(np.float32)
+
+
+def camera_height_from_lidar(points_cam: np.ndarray, max_range_m: float = 30.0, half_width_m: float = 8.0,
+                             residual_m: float = 0.05) -> float:
+    """Distance (m) of the camera centre from the road plane, fitted with RANSAC to camera-frame LiDAR points.
+
+    Candidates: points 2..``max_range_m`` m ahead, within ``half_width_m`` sideways and at least 0.5 m below
+    the camera (optical y points down); the plane ``y = a x + b z + c`` is fitted robustly (cars, kerbs and
+    trees are outliers), and its distance from the origin is ``c / |(-a, 1, -b)|``.
+    """
+    from sklearn.linear_model import RANSACRegressor
+
+    x, y, z = points_cam.T
+    near = (z > 2.0) & (z < max_range_m) & (np.abs(x) < half_width_m) & (y > 0.5)
+    if near.sum() < 50:
+        raise UserError(f"only {int(near.sum())} LiDAR points on the road ahead: cannot fit a ground plane")
+    fit = RANSACRegressor(residual_threshold=residual_m, random_state=0).fit(
+        np.column_stack([x[near], z[near]]), y[near])
+    a, b = fit.estimator_.coef_
+    return float(fit.estimator_.intercept_ / np.linalg.norm([-a, 1.0, -b]))
 
 
 def load_dgp_scene(scene_dir: str | Path, camera_name: str = "CAMERA_01",
