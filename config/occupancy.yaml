@@ -17,8 +17,10 @@ occupancy_node:
     # --- occupancy_node ---
     checkpoint: ""                      # occupancy checkpoint ("" = the shipped model)
     device: cpu
-    grid_min: [-25.6, -4.4, 0.0]        # camera-frame grid corner (x right, y down, z forward; m)
+    grid_min: [-25.6, -4.4, 0.0]        # camera-frame grid corner (x right, y down, z forward; m), 1.65 m camera
+    camera_height: 1.65                 # m above the road: a higher camera lowers the grid by whole voxels
     grid_shape: [256, 32, 256]          # voxels along x, y, z (SSCBench: 51.2 x 6.4 x 51.2 m)
     voxel_size: 0.2
     density_threshold: -1.0
     use_semantic_input: true            # fuse the optional `semantic` topic when published
+    warm_up: true                       # two blank predictions at start: the first frames are not slow

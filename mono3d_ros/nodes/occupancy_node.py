@@ -29,11 +29,13 @@ class OccupancyNode(PerceptionNode):
     PARAMETERS = (
         Param("checkpoint", "", "occupancy checkpoint file ('' = the shipped model)"),
         Param("device", "cpu", "cpu, cuda or auto"),
-        Param("grid_min", [-25.6, -4.4, 0.0], "camera-frame corner of the grid (x right, y down, z forward; m)"),
+        Param("grid_min", [-25.6, -4.4, 0.0], "camera-frame corner of the grid (x right, y down, z forward; m) for a camera 1.65 m above the road"),
+        Param("camera_height", 1.65, "camera height above the road (m): the grid moves down by whole voxels for higher cameras"),
         Param("grid_shape", [256, 32, 256], "voxels along x, y, z"),
         Param("voxel_size", 0.2, "voxel edge (m)"),
         Param("density_threshold", -1.0, "density above which a voxel is occupied (< 0: the checkpoint's validated threshold)"),
         Param("use_semantic_input", True, "fuse the optional 'semantic' topic when it is published"),
+        Param("warm_up", True, "predict two blank frames at start so that the first real frames are not slow"),
     )
     INPUTS = (Input("semantic", "mono8", False, "per-pixel class ids from an external segmenter",
                     enabled_by="use_semantic_input"),)

@@ -7,6 +7,7 @@ Layout (version 1)::
      "segmenter": segmenter state dict or None (needed when the config fuses semantics),
      "input_size": [width, height], "threshold": float (density cut-off chosen at training),
      "training_command": str, "step": int, "epoch": int, "metrics": {...},
+     "camera_K": 3x3 intrinsics of the training front camera at input_size (warm-up layout; optional),
      "optimizer": state dict or absent (training checkpoints only, for --resume)}
 """
 from __future__ import annotations

@@ -54,15 +54,16 @@ class OccupancyConfig:
 
 
 BASELINE = OccupancyConfig()
-# The rows of the thesis' table 7.6 that this project reproduces, each adding one component.
+_FUSION = replace(BASELINE, depth_init=True, semantic_fusion=True)
+_ATTN = replace(_FUSION, attention=True)
+_REFINE = replace(_ATTN, label_refinement=True, balanced_sampling=True)
+# The rows of the thesis' table 7.6, in its order, each adding one component to the row before.
+ROWS: tuple[str, ...] = ("s4c", "fusion", "fusion_attn", "fusion_attn_refine", "mtocc")
 PRESETS: dict[str, OccupancyConfig] = {
     "s4c": BASELINE,
-    "depth_init": replace(BASELINE, depth_init=True),
-    "fusion": replace(BASELINE, depth_init=True, semantic_fusion=True),
-    "fusion_depth": replace(BASELINE, depth_init=True, semantic_fusion=True, depth_guidance=True),
-    "fusion_refine": replace(BASELINE, depth_init=True, semantic_fusion=True, depth_guidance=True,
-                             label_refinement=True, balanced_sampling=True),
-    "mtocc": replace(BASELINE, depth_init=True, semantic_fusion=True, depth_guidance=True,
-                     label_refinement=True, balanced_sampling=True, attention=True),
-    "attn": replace(BASELINE, attention=True),
+    "fusion": _FUSION,                        # + multi-task feature fusion (depth-initialised encoder, one-hot)
+    "fusion_attn": _ATTN,                     # + cross-task attention
+    "fusion_attn_refine": _REFINE,            # + view-consistent pseudo labels, class-balanced patches
+    "mtocc": replace(_REFINE, depth_guidance=True),  # + SILog depth guidance = MT-Occ full
+    "attn": replace(BASELINE, attention=True),       # attention alone (model tests)
 }

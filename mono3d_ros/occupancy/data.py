@@ -33,6 +33,7 @@ class MultiViewSample:
     depth: np.ndarray           # (V, H, W) float32 true z-depth, NaN = sky (only for the oracle teacher)
     voxels: np.ndarray | None = None   # (X, Y, Z) uint8 GT of view 0
     fov: np.ndarray | None = None      # (X, Y, Z) bool FOV mask of view 0
+    origin: np.ndarray | None = None   # (3,) grid-frame origin of ``voxels`` (follows the camera height)
 
     @property
     def num_views(self) -> int:
@@ -48,18 +49,19 @@ def sample_from_frames(frames: Sequence, views: Sequence[str] = VIEW_ORDER, with
     ref = frames[0].cameras[views[0]]
     world_to_ref = np.linalg.inv(ref.T_world_cam)
     cams = [f.cameras[v] for f in frames for v in views]
-    voxels = fov = None
+    voxels = fov = origin = None
     if with_voxels:
         if frames[0].voxels is None:
             raise UserError("the first frame of an evaluation sample needs its voxel grid")
         voxels, fov = frames[0].voxels.labels, frames[0].voxels.fov
+        origin = np.asarray(frames[0].voxels.origin, dtype=np.float64)
     return MultiViewSample(
         rgb=np.stack([c.rgb for c in cams]),
         K=np.stack([c.camera.K for c in cams]),
         cam_to_ref=np.stack([world_to_ref @ c.T_world_cam for c in cams]),
         semantic=np.stack([c.semantic for c in cams]),
         depth=np.stack([c.depth for c in cams]).astype(np.float32),
-        voxels=voxels, fov=fov)
+        voxels=voxels, fov=fov, origin=origin)
 
 
 def simulate_samples(preset, frames: int, stride: int = 1, voxel_every: int = 0,

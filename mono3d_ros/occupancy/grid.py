@@ -26,6 +26,19 @@ from mono3d_ros.occupancy.model import FieldState, OccupancyNet
 GRID_TO_OPTICAL = np.array([[0, -1, 0, 0], [0, 0, -1, 0], [1, 0, 0, 0], [0, 0, 0, 1]], dtype=np.float64)
 
 
+#: camera height above the road (m) at which the default grid is SSCBench's (0, -25.6, -2) m exactly
+REFERENCE_CAMERA_HEIGHT = 1.65
+
+
+def height_shift(camera_height: float, voxel_size: float = 0.2) -> float:
+    """Metres, in whole voxels, by which to lower the grid for a camera ``camera_height`` above the road.
+
+    The road then stays in the voxel layer it has for a 1.65 m camera; the simulator's voxel ground
+    truth follows the same rule (:func:`mono3d_ros.sim.voxels.grid_origin`: waymo's 2.12 m -> z -2.4).
+    """
+    return float(np.round((camera_height - REFERENCE_CAMERA_HEIGHT) / voxel_size) * voxel_size)
+
+
 @dataclass(frozen=True)
 class GridSpec:
     """Voxel grid geometry; defaults are SSCBench's 256 x 256 x 32 at 0.2 m from (0, -25.6, -2) m."""
@@ -35,24 +48,46 @@ class GridSpec:
     shape: tuple[int, int, int] = (256, 256, 32)
     grid_to_camera: np.ndarray = field(default_factory=lambda: GRID_TO_OPTICAL.copy())
 
+    @classmethod
+    def for_camera_height(cls, camera_height: float) -> "GridSpec":
+        """SSCBench's grid, lowered by :func:`height_shift` for a camera ``camera_height`` above the road."""
+        base = cls()
+        x, y, z = base.origin
+        return cls(origin=(x, y, z - height_shift(camera_height, base.voxel_size)))
+
     def centres_grid(self) -> np.ndarray:
         """Voxel centres (X, Y, Z, 3) in the grid frame (metres)."""
         axes = [self.origin[a] + (np.arange(n) + 0.5) * self.voxel_size for a, n in enumerate(self.shape)]
         return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
 
-    def centres_camera(self) -> np.ndarray:
-        """Voxel centres (X, Y, Z, 3) in the camera's optical frame."""
+    def centres_camera(self, dtype=np.float64) -> np.ndarray:
+        """Voxel centres (X, Y, Z, 3) in the camera's optical frame.
+
+        Built as a sum of one broadcast term per grid axis (no 4x4 product over every voxel): the layout
+        of a 2 M voxel grid takes tens of milliseconds, not seconds.
+        """
         T = np.asarray(self.grid_to_camera, dtype=np.float64)
-        return self.centres_grid() @ T[:3, :3].T + T[:3, 3]
+        out = np.broadcast_to(T[:3, 3].astype(dtype), (*self.shape, 3)).copy()
+        for a, n in enumerate(self.shape):
+            coord = self.origin[a] + (np.arange(n) + 0.5) * self.voxel_size
+            shape = [1, 1, 1, 3]
+            shape[a] = n
+            out += (coord[:, None] * T[:3, a][None]).astype(dtype).reshape(shape)
+        return out
 
 
-def frustum_mask(spec: GridSpec, camera: PinholeCamera) -> np.ndarray:
-    """Voxels (X, Y, Z) bool whose centre is in front of the camera and projects inside the image."""
-    pts = spec.centres_camera().reshape(-1, 3)
-    uv, z = camera.project(pts)
-    inside = (z > 0) & (uv[:, 0] >= -0.5) & (uv[:, 0] < camera.width - 0.5) & \
-             (uv[:, 1] >= -0.5) & (uv[:, 1] < camera.height - 0.5)
-    return inside.reshape(spec.shape)
+def frustum_mask(spec: GridSpec, camera: PinholeCamera, centres: np.ndarray | None = None) -> np.ndarray:
+    """Voxels (X, Y, Z) bool whose centre is in front of the camera and projects inside the image.
+
+    ``centres``: the grid's :meth:`GridSpec.centres_camera` when the caller has them already.
+    """
+    pts = spec.centres_camera(np.float32) if centres is None else centres
+    z = pts[..., 2]
+    K = camera.K
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = (K[0, 0] * pts[..., 0] + K[0, 1] * pts[..., 1]) / z + K[0, 2]
+        v = K[1, 1] * pts[..., 1] / z + K[1, 2]
+    return (z > 0) & (u >= -0.5) & (u < camera.width - 0.5) & (v >= -0.5) & (v < camera.height - 0.5)
 
 
 @dataclass
@@ -73,6 +108,16 @@ class GridResult:
         return np.where(self.density >= threshold, self.classes, 0).astype(np.uint8)
 
 
+def face_boundary(labels: torch.Tensor) -> torch.Tensor:
+    """Voxels (X, Y, Z) whose label differs from one of their six face neighbours (grid edges repeat)."""
+    out = torch.zeros(labels.shape, dtype=torch.bool)
+    for axis in range(3):
+        diff = labels.narrow(axis, 1, labels.shape[axis] - 1) != labels.narrow(axis, 0, labels.shape[axis] - 1)
+        out.narrow(axis, 1, labels.shape[axis] - 1).logical_or_(diff)
+        out.narrow(axis, 0, labels.shape[axis] - 1).logical_or_(diff)
+    return out
+
+
 @dataclass
 class _Windows:
     """Query windows of one grid: points (R, w, 3), in-frustum flags (R, w), flat [x, y, z] ids (R, w)."""
@@ -91,17 +136,17 @@ def _windows(spec: GridSpec, camera: PinholeCamera, window: int) -> _Windows:
         raise ValueError(f"grid size {spec.shape[axis]} along the viewing axis must be a multiple of the "
                          f"attention window {window}")
     order = [a for a in range(3) if a != axis] + [axis]
-    fov = frustum_mask(spec, camera).transpose(order).reshape(-1, window)
-    centres = spec.centres_camera().astype(np.float32).transpose(order + [3]).reshape(-1, window, 3)
-    index = np.arange(int(np.prod(spec.shape))).reshape(spec.shape).transpose(order).reshape(-1, window)
-    keep = fov.any(axis=1)
-    points, fov, index = centres[keep], fov[keep], index[keep]
+    centres = spec.centres_camera(np.float32)
+    fov = frustum_mask(spec, camera, centres).transpose(order).reshape(-1, window)
+    keep = np.flatnonzero(fov.any(axis=1))
+    index = np.arange(int(np.prod(spec.shape))).reshape(spec.shape).transpose(order).reshape(-1, window)[keep]
+    points = centres.reshape(-1, 3)[index]                                     # (R, w, 3)
     # raster order of each window's middle voxel: feature lookups hit nearby memory (grid_sample ~3x faster)
     uv, _ = camera.project(points[:, window // 2].astype(np.float64))
     col = np.clip(np.round(uv[:, 0]), 0, camera.width - 1)
     row = np.clip(np.round(uv[:, 1]), 0, camera.height - 1)
     raster = np.argsort(row * camera.width + col, kind="stable")
-    return _Windows(torch.from_numpy(np.ascontiguousarray(points[raster])), torch.from_numpy(fov[raster]),
+    return _Windows(torch.from_numpy(np.ascontiguousarray(points[raster])), torch.from_numpy(fov[keep][raster]),
                     torch.from_numpy(index[raster]))
 
 
@@ -110,7 +155,7 @@ class GridQuery:
 
     ``levels`` > 1 is coarse-to-fine: the grid with ``2**(levels-1)`` times the voxel size is queried
     in full and labelled with the threshold; each finer level then queries only the windows touching
-    parent voxels whose 3x3x3 neighbourhood is not uniform (an occupancy or class boundary), elsewhere
+    parent voxels whose label differs from a face neighbour's (an occupancy or class boundary), elsewhere
     a voxel takes its parent's density and class.  Work then grows with the surface, not the volume, of
     the scene.  It is an approximation (thin structures inside a uniform neighbourhood are lost); the
     benchmark reports its agreement with the direct query (``levels=1``).
@@ -121,8 +166,7 @@ class GridQuery:
         if levels < 1 or any(n % 2 ** (levels - 1) for n in spec.shape):
             raise ValueError(f"grid sizes {spec.shape} must be divisible by 2^(levels-1) = {2 ** (levels - 1)}")
         self.spec, self.camera, self.window, self.chunk = spec, camera, window, chunk
-        self.fov = frustum_mask(spec, camera)
-        self.centres = spec.centres_camera().astype(np.float32)
+        self.centres = spec.centres_camera(np.float32)
         self.specs = [GridSpec(spec.origin, spec.voxel_size * 2 ** k, tuple(n // 2 ** k for n in spec.shape),
                                spec.grid_to_camera) for k in range(levels)]
         self.windows = [_windows(s, camera, window) for s in self.specs]
@@ -141,17 +185,17 @@ class GridQuery:
     def _query(self, model: OccupancyNet, state: FieldState, win: _Windows, rows: torch.Tensor | None,
                density: torch.Tensor, classes: torch.Tensor) -> int:
         """Fill flat ``density``/``classes`` for the windows ``rows`` (all if None); returns points queried."""
-        sel = torch.arange(win.points.shape[0]) if rows is None else rows
+        total = win.points.shape[0] if rows is None else len(rows)
         per_chunk = max(1, self.chunk // self.window)
-        for start in range(0, len(sel), per_chunk):
-            r = sel[start:start + per_chunk]
+        for start in range(0, total, per_chunk):
+            r = slice(start, start + per_chunk) if rows is None else rows[start:start + per_chunk]
             out = model.query(state, win.points[r][None])
             idx = win.index[r].reshape(-1)
-            density[idx] = torch.where(win.inside[r].reshape(-1), out.sigma[0].reshape(-1), 0.0)
+            density[idx] = torch.where(win.inside[r].reshape(-1), out.sigma[0].reshape(-1).float(), 0.0)
             classes[idx] = out.logits[0].argmax(dim=-1).to(torch.uint8).reshape(-1)
-        return int(len(sel) * self.window)
+        return int(total * self.window)
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def __call__(self, model: OccupancyNet, state: FieldState, threshold: float) -> GridResult:
         top = len(self.specs) - 1
         size = int(np.prod(self.specs[top].shape))
@@ -159,10 +203,8 @@ class GridQuery:
         queried = self._query(model, state, self.windows[top], None, density, classes)
         for k in range(top - 1, -1, -1):
             shape = self.specs[k + 1].shape
-            lab = torch.where(density >= threshold, classes.float() + 1.0, 0.0).reshape(1, 1, *shape)
-            hi = torch.nn.functional.max_pool3d(lab, 3, 1, 1)
-            lo = -torch.nn.functional.max_pool3d(-lab, 3, 1, 1)
-            boundary = (hi != lo).reshape(-1)
+            lab = torch.where(density >= threshold, classes.to(torch.int16) + 1, 0).reshape(shape)
+            boundary = face_boundary(lab).reshape(-1)
             win, parent = self.windows[k], self.parents[k]
             fine_d = torch.zeros(int(np.prod(self.specs[k].shape)))
             fine_c = torch.zeros(len(fine_d), dtype=torch.uint8)
@@ -181,4 +223,5 @@ class GridQuery:
                           density_np[occ])
 
 
-__all__ = ["GridSpec", "GridResult", "GridQuery", "frustum_mask", "GRID_TO_OPTICAL"]
+__all__ = ["GridSpec", "GridResult", "GridQuery", "frustum_mask", "face_boundary", "height_shift",
+           "GRID_TO_OPTICAL", "REFERENCE_CAMERA_HEIGHT"]

@@ -6,6 +6,7 @@ checkpoint's own segmenter, when the model fuses semantics) and queries the grid
 """
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import cv2
@@ -27,7 +28,8 @@ class OccupancyPredictor:
     """A trained field plus the grid geometry, density threshold and cached query layouts."""
 
     def __init__(self, model: OccupancyNet, segmenter: Segmenter | None, input_size: tuple[int, int],
-                 threshold: float, spec: GridSpec | None = None, levels: int = 3) -> None:
+                 threshold: float, spec: GridSpec | None = None, levels: int = 3,
+                 camera: PinholeCamera | None = None) -> None:
         if model.cfg.semantic_fusion and segmenter is None:
             raise ValueError("a model that fuses semantics needs its segmenter")
         self.model, self.segmenter = model.eval(), segmenter
@@ -35,6 +37,7 @@ class OccupancyPredictor:
         self.threshold = float(threshold)
         self.spec = spec or GridSpec()
         self.levels = levels
+        self.camera = camera  # the training camera at input size (warm-up layout), if known
         self._queries: dict[tuple, GridQuery] = {}
 
     @classmethod
@@ -46,17 +49,36 @@ class OccupancyPredictor:
         """
         ckpt = read_checkpoint(path)
         model, segmenter = build_model(ckpt)
-        return cls(model, segmenter, tuple(ckpt["input_size"]), ckpt["threshold"] if threshold is None else threshold,
-                   spec, levels)
+        W, H = ckpt["input_size"]
+        camera = PinholeCamera(np.asarray(ckpt["camera_K"], np.float64), W, H) if "camera_K" in ckpt else None
+        return cls(model, segmenter, (W, H), ckpt["threshold"] if threshold is None else threshold,
+                   spec, levels, camera)
+
+    def warm_up(self, camera: PinholeCamera | None = None, runs: int = 2) -> list[float]:
+        """Predict ``runs`` blank frames so that the first real ones are not slow; returns their ms.
+
+        The first call builds the query layout of ``camera`` (default: the training camera, else a
+        90-degree camera at input size) and pays torch's one-off allocations and kernel set-up.  A real
+        camera that equals it after scaling to the input size reuses the layout.
+        """
+        W, H = self.input_size
+        cam = camera or self.camera or PinholeCamera.from_fov(W, H, W / 2.0)
+        blank = np.full((cam.height, cam.width, 3), 128, np.uint8)
+        times = []
+        for _ in range(runs):
+            t0 = time.perf_counter()
+            self.predict(blank, cam)
+            times.append(1000.0 * (time.perf_counter() - t0))
+        return times
 
     def _query(self, camera: PinholeCamera) -> GridQuery:
-        key = (camera.width, camera.height, tuple(np.round(camera.K.ravel(), 6)))
+        key = (camera.width, camera.height, tuple(np.round(camera.K.ravel(), 3)))  # 1/1000 px: same layout
         if key not in self._queries:
             self._queries = {key: GridQuery(self.spec, camera, self.model.cfg.attention_window,
                                             levels=self.levels)}
         return self._queries[key]
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def predict(self, image_rgb: np.ndarray, camera: PinholeCamera, semantic: np.ndarray | None = None) -> GridResult:
         """Grid of an RGB uint8 image (H, W, 3) seen by ``camera``; ``semantic``: optional (H, W) class ids."""
         image_rgb = np.asarray(image_rgb)

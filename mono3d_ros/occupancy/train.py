@@ -186,6 +186,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"epoch {epoch + 1}: {format_metrics(metrics)}")
         save_checkpoint(args.out, model, segmenter if cfg.semantic_fusion else None, (W, H), metrics["threshold"],
                         optimizer=opt.state_dict(), epoch=epoch + 1, step=step, metrics=metrics,
+                        camera_K=train[0].sample.K[0].tolist(),
                         training_command=command_line("mono3d train occupancy", args))
     print(f"wrote {args.out}")
     if args.export is not None:

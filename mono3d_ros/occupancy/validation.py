@@ -1,10 +1,13 @@
 """Validation of a trained field on held-out samples: SSCBench voxel metrics and rendered 2-D semantics."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import torch
 
 from mono3d_ros.camera import PinholeCamera
+from mono3d_ros.occupancy.data import MultiViewSample
 from mono3d_ros.occupancy.evaluate import SemanticMetrics2D, VoxelMetrics
 from mono3d_ros.occupancy.grid import GridQuery, GridSpec
 from mono3d_ros.occupancy.model import FieldState, OccupancyNet
@@ -27,6 +30,13 @@ def render_view_semantics(model: OccupancyNet, state: FieldState, K: torch.Tenso
     return torch.cat(out)
 
 
+def sample_grid(sample: MultiViewSample, base: GridSpec) -> GridSpec:
+    """``base`` placed where the sample's voxel ground truth is (its origin follows the camera height)."""
+    if sample.origin is None:
+        return base
+    return replace(base, origin=tuple(float(v) for v in sample.origin))
+
+
 @torch.no_grad()
 def validate(model: OccupancyNet, val: list[Prepared], spec: GridSpec, thresholds=THRESHOLDS) -> dict:
     """Voxel metrics (per range, at the best of ``thresholds`` by 51.2 m IoU) and 2-D rendered / pseudo-label mIoU.
@@ -36,13 +46,17 @@ def validate(model: OccupancyNet, val: list[Prepared], spec: GridSpec, threshold
     model.eval()
     H, W = val[0].images.shape[-2:]
     camera = PinholeCamera(val[0].K[0].double().numpy(), W, H)
-    query = GridQuery(spec, camera, model.cfg.attention_window)
+    queries: dict[tuple, GridQuery] = {}
     voxel = {t: VoxelMetrics(spec.voxel_size) for t in thresholds}
     rendered, pseudo = SemanticMetrics2D(), SemanticMetrics2D()
     for p in val:
         state = model.encode(p.images[:1], p.K_norm0, p.onehot)
         if p.sample.voxels is not None:
-            result = query(model, state, min(thresholds))
+            grid = sample_grid(p.sample, spec)
+            key = (grid.origin, grid.voxel_size, grid.shape)
+            if key not in queries:
+                queries[key] = GridQuery(grid, camera, model.cfg.attention_window)
+            result = queries[key](model, state, min(thresholds))
             for t, m in voxel.items():
                 m.update(result.labels_at(t), p.sample.voxels, p.sample.fov)
         sem = render_view_semantics(model, state, p.K[0], p.cam_to_ref[0], H, W)
@@ -61,4 +75,4 @@ def format_metrics(metrics: dict) -> str:
             f"pseudo labels {metrics['pseudo_2d_miou']:.4f}")
 
 
-__all__ = ["render_view_semantics", "validate", "format_metrics", "THRESHOLDS"]
+__all__ = ["render_view_semantics", "sample_grid", "validate", "format_metrics", "THRESHOLDS"]
