@@ -1,0 +1,274 @@
+"""``mono3d bench soak``: every node of ``config/demo.yaml`` fed with a 30 Hz camera for a long time.
+
+The nodes run as ``mono3d run`` starts them (one process each, their params files, real algorithms);
+depth and occupancy get the frames of ``bags/drive_source``, mocap those of ``bags/indoor_sit`` (with the
+bag's scan mesh, as in ``mono3d demo``), looped at ``--rate`` with fresh stamps (see
+:mod:`mono3d_ros.bench.soak_live`).  After every node has published once and ``--warmup`` seconds more, the
+measured period of ``--duration`` seconds starts.  Per node it reports, and checks against these bars:
+
+- resident memory (``/proc/<pid>/status`` VmRSS) at the start and the end of the measured period: growth
+  below ``--memory-bar`` MB (issue 7: 50 MB);
+- end-to-end latency (output arrival - input stamp) of every output, p50/p95/max over the period and p95
+  over its first and last ``--window`` seconds (at least 5 outputs each): the last p95 at most
+  ``--latency-factor`` x the first.  Why a ratio of the node's own early latency and why 2: on a shared
+  machine the per-frame work time changes with the load by up to about 2x, so an absolute bound would test
+  the neighbours; a backlog instead grows latency without bound (at 30 Hz into a node doing 3 frames/s, by
+  9 s every second, thousands of times the first window over 30 minutes), so 2x separates the two;
+- stale frames: received, processed, dropped (replaced in the one-slot mailbox) and skipped, from the
+  node's /diagnostics, during the period; after the feed stops every received frame must be accounted for;
+- queues: the peak of ``frames_waiting_for_partners`` (the pairing queue, the only queue a node keeps)
+  must stay within ``sync_queue_size``; the mailbox holds one frame by construction, DDS history is KEEP_LAST
+  (its growth would show as memory);
+- the node process stays alive and exits with 0 on SIGINT.
+
+Exit status 1 when a bar is missed.  The machine load (``os.getloadavg``) is printed with the numbers.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib
+import os
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import yaml
+from rclpy.executors import SingleThreadedExecutor
+
+from mono3d_ros.bag.ros import ros_node
+from mono3d_ros.bench.report import add_json_argument, emit, format_table
+from mono3d_ros.bench.soak_live import LoopFeed, Probe, load_frames, rss_mb
+from mono3d_ros.cli.demo import output_topics, plan, with_scan_mesh
+from mono3d_ros.cli.run import DEFAULT_CONFIG, NodeProcesses, NodeSpec, load_config
+from mono3d_ros.errors import UserError
+from mono3d_ros.nodes.base import PerceptionNode
+
+MIN_WINDOW_OUTPUTS = 5
+STOP_TIMEOUT_S = 30.0  # a node finishes the frame in hand before it exits (occupancy: seconds under load)
+INPUT_NAMES = ("image", "camera_info", "keypoints", "person_mask", "semantic")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--duration", type=float, default=1800.0, metavar="S", help="measured period (default 30 min)")
+    parser.add_argument("--warmup", type=float, default=60.0, metavar="S",
+                        help="after every node has published once, wait S seconds before measuring")
+    parser.add_argument("--window", type=float, default=300.0, metavar="S",
+                        help="first/last window of the period whose latency p95 are compared")
+    parser.add_argument("--rate", type=float, default=30.0, metavar="HZ", help="camera rate of the feed")
+    parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="nodes and bags (default: %(default)s)")
+    parser.add_argument("--nodes", nargs="+", default=[], metavar="NAME", help="only these nodes of the config")
+    parser.add_argument("--set", nargs="+", default=[], metavar="NODE.PARAM=VALUE",
+                        help="parameter overrides, e.g. occupancy_node.grid_shape=[64,16,64]")
+    parser.add_argument("--out", type=Path, default=Path("out/soak"), help="node logs and scene mesh files")
+    parser.add_argument("--memory-bar", type=float, default=50.0, metavar="MB", help="largest RSS growth per node")
+    parser.add_argument("--latency-factor", type=float, default=2.0,
+                        help="largest ratio of the last window's latency p95 to the first window's")
+    parser.add_argument("--sample-period", type=float, default=5.0, metavar="S", help="memory/load sampling period")
+    parser.add_argument("--ready-timeout", type=float, default=600.0, metavar="S",
+                        help="give up if a node has published nothing after S seconds")
+    parser.add_argument("--drain-timeout", type=float, default=60.0, metavar="S",
+                        help="after the feed stops, wait up to S seconds for every frame to be accounted for")
+    add_json_argument(parser)
+
+
+def parse_overrides(items: list[str]) -> dict[str, dict[str, Any]]:
+    """``["node.param=value", ...]`` -> ``{node: {param: YAML value}}``."""
+    out: dict[str, dict[str, Any]] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        node, dot, param = key.partition(".")
+        if not sep or not dot or not node or not param:
+            raise UserError(f"bad --set {item!r} (expected NODE.PARAM=VALUE)")
+        out.setdefault(node, {})[param] = yaml.safe_load(value)
+    return out
+
+
+def soak_specs(args: argparse.Namespace) -> list[tuple[Path, list[NodeSpec]]]:
+    """The config's nodes grouped by bag, inputs remapped to ``/soak/<bag>/...``, wall-clock time."""
+    config = load_config(args.config, args.nodes)
+    overrides = parse_overrides(args.set)
+    unknown = sorted(set(overrides) - {s.name for s in config.nodes})
+    if unknown:
+        raise UserError(f"--set names node(s) {', '.join(unknown)} that the soak does not start")
+    groups, notes = plan(config.nodes, config.optional_bags)
+    for note in notes:
+        print(f"mono3d bench soak: {note}")
+    args.out.mkdir(parents=True, exist_ok=True)
+    out = []
+    for bag, specs in groups:
+        remapped = []
+        for spec in specs:
+            remap = {k: f"/soak/{bag.name}{v}" if k in INPUT_NAMES else v for k, v in spec.remap.items()}
+            spec = replace(spec, remap=remap, parameters={**spec.parameters, "use_sim_time": False,
+                                                           **overrides.get(spec.name, {})})
+            remapped.append(with_scan_mesh(spec, bag, args.out))
+        out.append((bag, remapped))
+    return out
+
+
+def timed_output(spec: NodeSpec) -> tuple[str, type]:
+    """The node's first always-on, stamped output topic and its type (what the latency is measured on)."""
+    module = importlib.import_module(f"mono3d_ros.nodes.{spec.executable}")
+    node_class = next(v for v in vars(module).values() if isinstance(v, type) and issubclass(v, PerceptionNode)
+                      and v.NAME == spec.executable)
+    topics = set(output_topics(spec))
+    for out in node_class.OUTPUTS:
+        if f"/{spec.name}/{out.name}" in topics and not out.latched and \
+                "header" in out.msg_type.get_fields_and_field_types():
+            return f"/{spec.name}/{out.name}", out.msg_type
+    raise UserError(f"{spec.name} has no stamped output to time")
+
+
+def sync_queue_size(spec: NodeSpec) -> int:
+    """The node's ``sync_queue_size`` (override, params file, or the default 8)."""
+    if "sync_queue_size" in spec.parameters:
+        return int(spec.parameters["sync_queue_size"])
+    if spec.params_file is not None:
+        params = (yaml.safe_load(spec.params_file.read_text()) or {}).get(spec.name, {}).get("ros__parameters", {})
+        if "sync_queue_size" in params:
+            return int(params["sync_queue_size"])
+    return 8
+
+
+def percentile_ms(values: list[float], q: float) -> float:
+    return float(np.percentile(values, q) * 1000.0) if values else float("nan")
+
+
+def window_p95_ms(samples: list[tuple[float, float]], start: float, end: float, window: float) -> tuple[float, float]:
+    """p95 of the latencies in the first and last ``window`` s of [start, end] (at least MIN_WINDOW_OUTPUTS)."""
+    period = [(t, lat) for t, lat in samples if start <= t <= end]
+    first = [lat for t, lat in period if t <= start + window] or []
+    last = [lat for t, lat in period if t >= end - window] or []
+    if len(first) < MIN_WINDOW_OUTPUTS:
+        first = [lat for _, lat in period[:MIN_WINDOW_OUTPUTS]]
+    if len(last) < MIN_WINDOW_OUTPUTS:
+        last = [lat for _, lat in period[-MIN_WINDOW_OUTPUTS:]]
+    return percentile_ms(first, 95), percentile_ms(last, 95)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.duration <= 0 or args.rate <= 0 or args.window <= 0:
+        raise UserError("--duration, --rate and --window must be positive")
+    groups = soak_specs(args)
+    specs = [s for _, specs in groups for s in specs]
+    with ros_node("mono3d_bench_soak") as node, NodeProcesses(specs, log_dir=args.out / "logs") as nodes, \
+            contextlib.ExitStack() as running:  # feeds stop first, also on errors, before ROS shuts down
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(node)
+        feeds = []
+        for bag, group in groups:
+            topics = sorted({v for s in group for k, v in s.remap.items() if k in INPUT_NAMES})
+            bag_topics = {t.removeprefix(f"/soak/{bag.name}"): t for t in topics}
+            image = next(s.remap["image"] for s in group)
+            feeds.append(LoopFeed(node, load_frames(bag, bag_topics), image, args.rate))
+        probe = Probe(node, {s.name: timed_output(s) for s in specs}, ("frames_waiting_for_partners",))
+
+        def spin(seconds: float, until: Callable[[], bool] = lambda: False, every: Callable[[], None] | None = None) -> bool:
+            end, next_sample = time.monotonic() + seconds, time.monotonic()
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.05)
+                dead = [name for name, code in nodes.exited()]
+                if dead:
+                    raise UserError(f"node {', '.join(dead)} exited during the soak (logs: {args.out / 'logs'})")
+                if until():
+                    return True
+                if every is not None and time.monotonic() >= next_sample:
+                    every()
+                    next_sample += args.sample_period
+            return until()
+
+        load_start = os.getloadavg()
+        for feed in feeds:
+            feed.start()
+            running.callback(feed.stop)
+        started = time.monotonic()
+        if not spin(args.ready_timeout, lambda: all(probe.latency[s.name] for s in specs)):
+            silent = [s.name for s in specs if not probe.latency[s.name]]
+            raise UserError(f"{', '.join(silent)} published nothing in {args.ready_timeout:g} s "
+                            f"(logs: {args.out / 'logs'})")
+        ready_s = time.monotonic() - started
+        spin(args.warmup)
+        pids = {name: proc.pid for name, proc in nodes.procs.items()}
+        rss: dict[str, list[float]] = {name: [rss_mb(pid)] for name, pid in pids.items()}
+        loads: list[float] = []
+        base = {s.name: probe.counters(s.name) for s in specs}
+        sent0 = [f.sent for f in feeds]
+        t0 = time.monotonic()
+
+        def sample() -> None:
+            loads.append(os.getloadavg()[0])
+            for name, pid in pids.items():
+                rss[name].append(rss_mb(pid))
+
+        spin(args.duration, every=sample)
+        t1 = time.monotonic()
+        sample()
+        end = {s.name: probe.counters(s.name) for s in specs}
+        sent = {s.name: f.sent - s0 for f, s0, (_, group) in zip(feeds, sent0, groups) for s in group}
+        late = {s.name: f.late for f, (_, group) in zip(feeds, groups) for s in group}
+        for feed in feeds:
+            feed.stop()
+
+        def accounted(name: str) -> bool:
+            c = probe.counters(name)
+            return c.get("frames_received", -1) == sum(c.get(k, 0) for k in (
+                "frames_processed", "frames_dropped", "frames_skipped", "frames_waiting_for_partners"))
+
+        spin(args.drain_timeout, lambda: all(accounted(s.name) for s in specs))
+        drained = {s.name: accounted(s.name) for s in specs}
+        load_end = os.getloadavg()
+        exit_codes = nodes.stop(STOP_TIMEOUT_S)
+
+    rows, flat, failures, skipped_rows = [], {}, [], []
+    for spec in specs:
+        name = spec.name
+        lat = [lat for t, lat in probe.latency[name] if t0 <= t <= t1]
+        first_p95, last_p95 = window_p95_ms(probe.latency[name], t0, t1, args.window)
+        delta = {k: end[name].get(k, 0) - base[name].get(k, 0) for k in end[name]}
+        skipped = {k.removeprefix("skipped_"): v for k, v in sorted(delta.items()) if k.startswith("skipped_") and v}
+        growth = rss[name][-1] - rss[name][0]
+        queue_peak = probe.peak[name].get("frames_waiting_for_partners", 0.0)
+        row = {
+            "node": name, "rss_mb_start": rss[name][0], "rss_mb_end": rss[name][-1], "rss_mb_max": max(rss[name]),
+            "rss_growth_mb": growth, "outputs": len(lat), "output_rate_hz": len(lat) / (t1 - t0),
+            "latency_ms_p50": percentile_ms(lat, 50), "latency_ms_p95": percentile_ms(lat, 95),
+            "latency_ms_max": max(lat) * 1000.0 if lat else float("nan"),
+            "latency_ms_p95_first": first_p95, "latency_ms_p95_last": last_p95,
+            "latency_p95_ratio": last_p95 / first_p95 if first_p95 > 0 else float("nan"),
+            "frames_sent": sent[name], "frames_received": delta.get("frames_received", 0),
+            "frames_processed": delta.get("frames_processed", 0), "frames_dropped": delta.get("frames_dropped", 0),
+            "frames_skipped": delta.get("frames_skipped", 0), "queue_peak": int(queue_peak),
+            "queue_bound": sync_queue_size(spec), "all_frames_accounted": drained[name],
+            "exit_code": exit_codes.get(name, -1),
+        }
+        rows.append(row)
+        flat.update({f"{name}_{k}": v for k, v in row.items() if k != "node"})
+        flat.update({f"{name}_skipped_{cause}": n for cause, n in skipped.items()})
+        skipped_rows.append({"node": name, "skipped": ", ".join(f"{c} {n}" for c, n in skipped.items()) or "none"})
+        flat[f"{name}_feed_late_ticks"] = late[name]
+        failures += [f"{name}: {why}" for ok, why in (
+            (growth < args.memory_bar, f"RSS grew {growth:.1f} MB (bar {args.memory_bar:g} MB)"),
+            (row["latency_p95_ratio"] <= args.latency_factor,
+             f"latency p95 last/first window {row['latency_p95_ratio']:.2f} (bar {args.latency_factor:g})"),
+            (len(lat) > 0, "no outputs in the measured period"),
+            (queue_peak <= row["queue_bound"], f"pairing queue peaked at {queue_peak:g} > {row['queue_bound']}"),
+            (drained[name], "frames not accounted for after the feed stopped"),
+            (row["exit_code"] == 0, f"exit status {row['exit_code']}"),
+        ) if not ok]
+    flat.update({"duration_s": t1 - t0, "ready_s": ready_s, "warmup_s": args.warmup, "window_s": args.window,
+                 "rate_hz": args.rate, "load_1min_start": load_start[0], "load_1min_end": load_end[0],
+                 "load_1min_mean": float(np.mean(loads)) if loads else float("nan"),
+                 "load_1min_max": float(max(loads)) if loads else float("nan"), "passed": not failures})
+    title = (f"soak: {t1 - t0:.0f} s at {args.rate:g} Hz after {ready_s:.0f} s start-up + {args.warmup:g} s warm-up; "
+             f"load (1 min) start {load_start[0]:.2f}, mean {flat['load_1min_mean']:.2f}, "
+             f"max {flat['load_1min_max']:.2f}, end {load_end[0]:.2f} (os.getloadavg, {os.cpu_count()} CPUs)")
+    by_metric = [{"metric": key, **{row["node"]: row[key] for row in rows}} for key in rows[0] if key != "node"]
+    emit(by_metric, flat, args.json, title)
+    print(format_table(skipped_rows, "skipped frames by cause during the period"))
+    for failure in failures:
+        print(f"FAIL {failure}")
+    print("all bars met" if not failures else f"{len(failures)} bar(s) missed")
+    return 1 if failures else 0
