@@ -199,7 +199,7 @@ def test_node_plugin_returns_occupancy_result(tmp_path):
     path = tmp_path / "occ.pt"
     save_checkpoint(path, model, Segmenter().eval(), (W, H), 1.0, epoch=1, step=1, metrics={}, training_command="x")
     algo = make({"checkpoint": str(path), "grid_min": [-3.2, -1.6, 0.0], "grid_shape": [32, 16, 32],
-                 "voxel_size": 0.2, "density_threshold": -1.0, "use_semantic_input": True})
+                 "voxel_size": 0.2, "density_threshold": -1.0, "use_semantic_input": True, "warm_up": False})
     frame = Frame(np.zeros((H, W, 3), np.uint8), CAM, 0, "camera_optical_frame",
                   {"semantic": np.full((H, W), 7, np.uint8)})
     res = algo.process(frame)
@@ -238,3 +238,49 @@ def test_sample_from_frames_rebases_poses_to_the_front_camera_at_t():
     assert np.allclose(s.cam_to_ref[:, 0, 3], [0.0, 0.5, 1.0, 1.5]) and np.allclose(s.cam_to_ref[:, 1:3, 3], 0)
     with pytest.raises(UserError):
         sample_from_frames(frames, views=("camera",), with_voxels=True)
+
+
+def test_face_boundary_marks_both_sides_of_a_label_change():
+    from mono3d_ros.occupancy.grid import face_boundary
+
+    labels = torch.zeros(5, 5, 5, dtype=torch.int16)
+    labels[2, 2, 2] = 3
+    b = face_boundary(labels)
+    assert b[2, 2, 2] and b.sum() == 7  # the voxel and its six face neighbours
+    assert not b[1, 1, 2] and not face_boundary(torch.ones(4, 4, 4, dtype=torch.int16)).any()
+
+
+@pytest.mark.parametrize("height", [1.2, 1.63, 1.65, 2.12, 3.0])
+def test_grid_origin_follows_the_camera_height_as_the_ground_truth(height):
+    from mono3d_ros.sim.voxels import grid_origin
+
+    assert GridSpec.for_camera_height(height).origin == pytest.approx(tuple(grid_origin(height)))
+    assert GridSpec.for_camera_height(2.12).origin[2] == pytest.approx(-2.4)  # the waymo preset
+
+
+def test_validation_places_the_grid_at_the_samples_origin():
+    from mono3d_ros.occupancy.validation import sample_grid
+
+    sample = _sample()
+    assert sample_grid(sample, SPEC) is SPEC  # no ground truth origin: the given grid
+    sample.origin = np.array([0.0, -3.2, -2.0])
+    assert sample_grid(sample, SPEC).origin == (0.0, -3.2, -2.0) and sample_grid(sample, SPEC).shape == SPEC.shape
+
+
+def test_plugin_lowers_the_grid_for_a_higher_camera_and_warms_up_on_the_training_camera(tmp_path):
+    from mono3d_ros.nodes.contract import Frame
+    from mono3d_ros.occupancy.plugin import make
+
+    model = _model("s4c")
+    _force_density(model, 2.0)
+    path = tmp_path / "occ.pt"
+    save_checkpoint(path, model, None, (W, H), 1.0, epoch=1, step=1, metrics={}, training_command="x",
+                    camera_K=CAM.K.tolist())
+    params = {"checkpoint": str(path), "grid_min": [-3.2, -1.6, 0.0], "grid_shape": [32, 16, 32], "voxel_size": 0.2}
+    algo = make({**params, "camera_height": 2.12})
+    assert algo.predictor.spec.origin == pytest.approx((-3.2, -1.2, 0.0))  # 0.4 m (2 voxels) further down
+    assert len(algo.warm_up_ms) == 2 and algo.diagnostics()["warm_up_ms"].count(" ") == 1
+    layout = next(iter(algo.predictor._queries.values()))
+    algo.process(Frame(np.zeros((H, W, 3), np.uint8), CAM, 0, "camera_optical_frame", {}))
+    assert next(iter(algo.predictor._queries.values())) is layout  # the warm-up built the real camera's layout
+    assert make({**params, "warm_up": False}).warm_up_ms == []

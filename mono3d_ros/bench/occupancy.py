@@ -2,15 +2,20 @@
 
 Every checkpoint (one per method row: S4C baseline, MT-Occ variants; train them with the same budget,
 see ``mono3d_ros/weights/occ_README.md``) is evaluated as SSCBench does (FOV mask, invalid voxels) at
-12.8 / 25.6 / 51.2 m with the density threshold stored in the checkpoint, plus the rendered front-view
-2-D mIoU next to the pseudo labels' own mIoU, the median time per full grid on this CPU (as the
-predictor runs it: coarse-to-fine) and its agreement with the direct query.  Scene parameters of the
-held-out drives are all options (``--condition``, ``--traffic-density``, ...); ``--png-dir`` writes an
-input / bird's-eye / side-view picture per method.
+12.8 / 25.6 / 51.2 m with the density threshold stored in the checkpoint, on the grid placed where each
+sample's ground truth is (its origin follows the camera height), plus the rendered front-view 2-D mIoU
+next to the pseudo labels' own mIoU.  A row is named after the method preset its switches match.  The
+MT-Occ bar (mIoU >= 1.10 x and IoU >= 1.0 x the baseline, per range) is checked when both rows are there.
+Speed: after the predictor's warm-up (its times are printed too), the median wall-clock ms per full grid
+through the predictor (coarse-to-fine), next to the load average and the CPU ms it used (all threads;
+less sensitive to other jobs on a shared machine); ``--speed-only`` measures only that.  Scene
+parameters of the held-out drives are all options (``--condition``, ``--camera-height``, ...);
+``--png-dir`` writes an input / bird's-eye / side-view picture per method.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from dataclasses import fields, replace
 from pathlib import Path
@@ -34,7 +39,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", default="source", help="simulator preset of the held-out drives")
     parser.add_argument("--seeds", type=int, nargs="+", default=[950, 951], help="held-out drive seeds")
     parser.add_argument("--frames", type=int, default=9, help="frames per drive (every 2nd gets voxels)")
-    parser.add_argument("--speed-runs", type=int, default=5, help="timed full-grid predictions per method")
+    parser.add_argument("--speed-runs", type=int, default=10, help="timed full-grid predictions per method")
+    parser.add_argument("--speed-only", action="store_true",
+                        help="only the timing (one short held-out drive, no accuracy): under 2 minutes")
     parser.add_argument("--png-dir", type=Path, default=None, help="write one picture per method here")
     parser.add_argument("--cache", type=Path, default=None, help="folder caching the rendered drives")
     parser.add_argument("--threads", type=int, default=2, help="torch CPU threads")
@@ -95,83 +102,142 @@ def _picture(path: Path, title: str, rgb: np.ndarray, pred: np.ndarray, gt: np.n
     plt.close(fig)
 
 
+def _method_name(path: Path, cfg) -> str:
+    """The method preset whose MT-Occ switches ``cfg`` has, else the file name."""
+    from mono3d_ros.occupancy.config import PRESETS
+
+    return next((name for name, preset in PRESETS.items() if preset.switches() == cfg.switches()), path.stem)
+
+
+def _load() -> str:
+    return " ".join(f"{v:.2f}" for v in os.getloadavg())
+
+
+def _speed(predictor, sample, runs: int) -> dict:
+    """Warm-up times, then ``runs`` timed full grids on ``sample``'s front image; load average around them."""
+    camera = PinholeCamera(sample.K[0], sample.rgb.shape[2], sample.rgb.shape[1])
+    warm = predictor.warm_up(camera)
+    load_before = _load()
+    times, cpu = [], []
+    for _ in range(max(1, runs)):
+        t0, c0 = time.perf_counter(), time.process_time()
+        result = predictor.predict(sample.rgb[0], camera)
+        times.append(1000.0 * (time.perf_counter() - t0))
+        cpu.append(1000.0 * (time.process_time() - c0))
+    return {"result": result, "camera": camera, "warm_up_ms": warm, "times_ms": times, "cpu_ms": cpu,
+            "load": f"{load_before} -> {_load()}"}
+
+
+def _agreement(predictor, result, camera) -> dict:
+    """Coarse-to-fine against the direct query of the same image: all voxels and occupied ones."""
+    from mono3d_ros.occupancy.grid import GridQuery
+
+    model = predictor.model
+    direct = GridQuery(predictor.spec, camera, model.cfg.attention_window)
+    image = predictor.last_state
+    labels = direct(model, image, predictor.threshold).labels
+    either = (labels > 0) | (result.labels > 0)
+    same = labels == result.labels
+    return {"c2f_agree": float(same.mean()), "c2f_agree_occupied": float(same[either].mean()) if either.any() else 1.0}
+
+
 def run(args: argparse.Namespace) -> int:
     from mono3d_ros.occupancy.checkpoint import build_model, read_checkpoint
     from mono3d_ros.occupancy.data import cached_samples
     from mono3d_ros.occupancy.evaluate import VoxelMetrics
-    from mono3d_ros.occupancy.grid import GridQuery, GridSpec
+    from mono3d_ros.occupancy.grid import GridSpec
     from mono3d_ros.occupancy.predictor import OccupancyPredictor
     from mono3d_ros.occupancy.pseudo import prepare
     from mono3d_ros.occupancy.segmenter import load_segmenter
-    from mono3d_ros.occupancy.validation import validate
+    from mono3d_ros.occupancy.validation import sample_grid, validate
     from mono3d_ros.sim.presets import make_preset
 
     torch.set_num_threads(args.threads)
     overrides = {k[len("scene_"):]: v for k, v in vars(args).items() if k.startswith("scene_") and v is not None}
-    samples = [s for seed in args.seeds
-               for s in cached_samples(make_preset(args.preset, seed=seed, **overrides), args.frames, 2, 1, args.cache)]
+    presets = [make_preset(args.preset, seed=seed, **overrides) for seed in args.seeds]
+    if args.speed_only:
+        samples = cached_samples(presets[0], 2, 2, 0, args.cache)
+    else:
+        samples = [s for p in presets for s in cached_samples(p, args.frames, 2, 1, args.cache)]
     if not samples:
         raise UserError("no held-out samples: use --frames 3 or more")
-    spec = GridSpec()
+    base = GridSpec.for_camera_height(presets[0].camera_height)
     external = load_segmenter(args.segmenter) if args.segmenter else None
-    if external is None:  # score every row's pseudo labels with the same segmenter: the first one shipped
+    if external is None and not args.speed_only:  # score every row's pseudo labels with the same segmenter
         external = next((seg for seg in (build_model(read_checkpoint(p))[1] for p in args.checkpoints)
                          if seg is not None), None)
-    rows, class_rows, flat = [], [], {}
+    rows, class_rows, speed_rows, flat = [], {r: [] for r in (12.8, 25.6, 51.2)}, [], {}
+    first = samples[0]
     for path in args.checkpoints:
         ckpt = read_checkpoint(path)
         model, segmenter = build_model(ckpt)
+        name = _method_name(path, model.cfg)
+        predictor = OccupancyPredictor(model, segmenter, tuple(ckpt["input_size"]), ckpt["threshold"],
+                                       sample_grid(first, base))
+        sp = _speed(predictor, first, args.speed_runs)
+        agree = _agreement(predictor, sp["result"], sp["camera"])
+        speed_rows.append({"method": name, "ms_per_grid_median": float(np.median(sp["times_ms"])),
+                           "ms_min": float(np.min(sp["times_ms"])), "ms_max": float(np.max(sp["times_ms"])),
+                           "cpu_ms_median": float(np.median(sp["cpu_ms"])),
+                           "warm_up_ms": " ".join(f"{t:.0f}" for t in sp["warm_up_ms"]),
+                           "points": predictor.last_points, **agree, "load_avg_1_5_15": sp["load"]})
+        for k, v in speed_rows[-1].items():
+            if k != "method":
+                flat[f"{name}.{k}"] = v
+        flat[f"{name}.times_ms"] = " ".join(f"{t:.0f}" for t in sp["times_ms"])
+        if args.png_dir is not None and first.voxels is not None:
+            _picture(args.png_dir / f"occupancy_{name}.png", name, first.rgb[0], sp["result"].labels, first.voxels)
+        if args.speed_only:
+            continue
         scorer = external or segmenter
         if scorer is None:
             raise UserError(f"{path} has no segmenter: pass --segmenter to score pseudo labels and fuse")
-        name = path.stem
         cfg = replace(model.cfg, label_refinement=False)  # test time: no refinement, no teacher depth
         prepared = [prepare(s, cfg, segmenter or scorer, None) for s in samples]
-        if args.segmenter is not None and segmenter is not None:  # score the given segmenter's labels
+        if segmenter is not None and scorer is not segmenter:  # score the common segmenter's labels
             for p in prepared:
-                p.pseudo = torch.cat([external.predict(p.images[i:i + 8]) for i in range(0, len(p.images), 8)])
-        metrics = validate(model, prepared, spec, (ckpt["threshold"],))
-        predictor = OccupancyPredictor(model, segmenter, tuple(ckpt["input_size"]), ckpt["threshold"], spec)
-        first = samples[0]
-        camera = PinholeCamera(first.K[0], first.rgb.shape[2], first.rgb.shape[1])
-        times = []
-        for _ in range(max(1, args.speed_runs)):
-            t0 = time.perf_counter()
-            result = predictor.predict(first.rgb[0], camera)
-            times.append(1000.0 * (time.perf_counter() - t0))
-        state = model.encode(prepared[0].images[:1], prepared[0].K_norm0, prepared[0].onehot)
-        direct = GridQuery(spec, camera, model.cfg.attention_window)(model, state, ckpt["threshold"]).labels
-        either = (direct > 0) | (result.labels > 0)
-        agreement = float((direct == result.labels).mean())
+                p.pseudo = torch.cat([scorer.predict(p.images[i:i + 8]) for i in range(0, len(p.images), 8)])
+        metrics = validate(model, prepared, base, (ckpt["threshold"],))
         row = {"method": name, "threshold": ckpt["threshold"]}
         for r, v in metrics["voxel"].items():
             row[f"iou_{r:g}m"] = v["iou"]
             row[f"miou_{r:g}m"] = v["miou"]
+            class_rows[r].append({"method": name, **v["class_iou"]})
+            for c, iou in v["class_iou"].items():
+                flat[f"{name}.class_iou_{r:g}m.{c}"] = iou
         row["render2d_miou"] = metrics["rendered_2d_miou"]
         row["pseudo2d_miou"] = metrics["pseudo_2d_miou"]
-        row["ms_per_grid"] = float(np.median(times))
-        row["c2f_agree"] = agreement
         rows.append(row)
-        class_rows.append({"method": name, **{c: metrics["voxel"][51.2]["class_iou"][c] for c in SSC_CLASSES[1:]}})
-        for k, v in row.items():
-            if k != "method":
-                flat[f"{name}.{k}"] = v
-        for c, v in class_rows[-1].items():
-            if c != "method":
-                flat[f"{name}.class_iou_51.2m.{c}"] = v
-        flat[f"{name}.occupied_voxels_disagreeing_c2f"] = int((direct != result.labels)[either].sum())
-        if args.png_dir is not None and first.voxels is not None:
-            _picture(args.png_dir / f"occupancy_{name}.png", name, first.rgb[0], result.labels, first.voxels)
-    trivial = VoxelMetrics(spec.voxel_size)  # reference: every FOV voxel occupied by the most common class
-    for smp in samples:
-        if smp.voxels is not None:
+        flat.update({f"{name}.{k}": v for k, v in row.items() if k != "method"})
+    flat.update({"samples": len(samples), "seeds": " ".join(map(str, args.seeds)), "threads": args.threads,
+                 "grid_origin_m": " ".join(f"{v:g}" for v in sample_grid(first, base).origin)})
+    if not args.speed_only:
+        trivial = VoxelMetrics(base.voxel_size)  # reference: every FOV voxel occupied by the most common class
+        for smp in samples:
             trivial.update(np.where(smp.fov, np.uint8(SSC_ID["building"]), np.uint8(0)), smp.voxels, smp.fov)
-    ref = trivial.compute()
-    rows.append({"method": "all-building", **{k: v for r, m in ref.items()
-                                               for k, v in ((f"iou_{r:g}m", m["iou"]), (f"miou_{r:g}m", m["miou"]))}})
-    for r, m in ref.items():
-        flat[f"all-building.iou_{r:g}m"], flat[f"all-building.miou_{r:g}m"] = m["iou"], m["miou"]
-    flat.update({"samples": len(samples), "seeds": " ".join(map(str, args.seeds)), "threads": args.threads})
-    print(format_table(rows, title=f"occupancy on held-out drives (preset {args.preset}, seeds {args.seeds})"))
-    emit(class_rows, flat, args.json, title="per-class IoU at 51.2 m")
+        ref = {"method": "all-building"}
+        for r, m in trivial.compute().items():
+            ref[f"iou_{r:g}m"], ref[f"miou_{r:g}m"] = m["iou"], m["miou"]
+        rows.append(ref)
+        flat.update({f"all-building.{k}": v for k, v in ref.items() if k != "method"})
+        print(format_table(rows, title=f"occupancy on held-out drives (preset {args.preset}, seeds {args.seeds}, "
+                                       f"{len(samples)} samples)"))
+        for r, table in class_rows.items():
+            print(format_table([{k[:10]: v for k, v in t.items()} for t in table], title=f"per-class IoU at {r:g} m"))
+        _bar(rows, flat)
+    emit(speed_rows, flat, args.json, title=f"speed: full {'x'.join(map(str, base.shape))} grid, "
+                                            f"{args.threads} threads, after warm-up")
     return 0
+
+
+def _bar(rows: list[dict], flat: dict) -> None:
+    """MT-Occ full against the S4C-style baseline: mIoU ratio >= 1.10 and IoU ratio >= 1.0 at every range."""
+    by = {r["method"]: r for r in rows}
+    if "s4c" not in by or "mtocc" not in by:
+        return
+    for r in (12.8, 25.6, 51.2):
+        m = by["mtocc"][f"miou_{r:g}m"] / by["s4c"][f"miou_{r:g}m"]
+        i = by["mtocc"][f"iou_{r:g}m"] / by["s4c"][f"iou_{r:g}m"]
+        flat[f"mtocc_over_s4c.miou_ratio_{r:g}m"], flat[f"mtocc_over_s4c.iou_ratio_{r:g}m"] = m, i
+        print(f"bar at {r:g} m: mIoU ratio {m:.3f} ({'met' if m >= 1.10 else 'NOT met'}, >= 1.10), "
+              f"IoU ratio {i:.3f} ({'met' if i >= 1.0 else 'NOT met'}, >= 1.00)")

@@ -17,7 +17,7 @@ from mono3d_ros import PACKAGE_ROOT
 from mono3d_ros.camera import PinholeCamera
 from mono3d_ros.occupancy.checkpoint import build_model, read_checkpoint
 from mono3d_ros.occupancy.grid import GridQuery, GridResult, GridSpec
-from mono3d_ros.occupancy.model import OccupancyNet
+from mono3d_ros.occupancy.model import FieldState, OccupancyNet
 from mono3d_ros.occupancy.sampling import normalise_intrinsics
 from mono3d_ros.occupancy.segmenter import Segmenter, one_hot
 
@@ -39,6 +39,8 @@ class OccupancyPredictor:
         self.levels = levels
         self.camera = camera  # the training camera at input size (warm-up layout), if known
         self._queries: dict[tuple, GridQuery] = {}
+        self.last_state: FieldState | None = None  # encoded image of the last prediction
+        self.last_points = 0                       # field points it queried
 
     @classmethod
     def from_checkpoint(cls, path: Path = DEFAULT_WEIGHTS, threshold: float | None = None,
@@ -103,8 +105,11 @@ class OccupancyPredictor:
                 labels = self.segmenter.predict(x)
             onehot = one_hot(labels, self.model.cfg.num_classes)
         K_norm = normalise_intrinsics(torch.from_numpy(cam.K).float()[None], W, H)
-        state = self.model.encode(x, K_norm, onehot)
-        return self._query(cam)(self.model, state, self.threshold)
+        self.last_state = self.model.encode(x, K_norm, onehot)
+        query = self._query(cam)
+        result = query(self.model, self.last_state, self.threshold)
+        self.last_points = query.last_points
+        return result
 
 
 __all__ = ["OccupancyPredictor", "DEFAULT_WEIGHTS"]
