@@ -131,14 +131,13 @@ def run(args: argparse.Namespace) -> int:
     print(f"body model loaded in {time.perf_counter() - t0:.1f} s; {len(images)} images", flush=True)
     faces = body.faces.numpy()
     args.out.mkdir(parents=True, exist_ok=True)
-    table, flat, sum_err, sum_n, fit_s = [], {}, 0.0, 0, []
+    table, flat, fitted = [], {}, []
     for image in images:
         res = fit_image(fitter, image, args.min_keypoints, args.focal_factor)
         persons, name = res["persons"], image.image_path.stem
         n = sum(p["labelled"] for p in persons)
         err = sum(p["fit"].reprojection_px * p["labelled"] for p in persons) / n if n else float("nan")
-        sum_err, sum_n = sum_err + err * n if n else sum_err, sum_n + n
-        fit_s += [p["fit"].seconds for p in persons]
+        fitted += persons
         rgb = cv2.cvtColor(cv2.imread(str(image.image_path), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
         overlay = render_overlay(rgb, res["camera"], [(p["vertices"], faces) for p in persons],
                                  np.array([p["annotated"] for p in persons]).reshape(-1, 17, 3),
@@ -153,8 +152,11 @@ def run(args: argparse.Namespace) -> int:
         flat |= {f"{name}.reprojection_px_mean": err, f"{name}.persons_fitted": len(persons),
                  f"{name}.keypoints": n, f"{name}.overlay": str(png)}
         print(f"  {name}: {len(persons)} persons, {err:.2f} px -> {png}", flush=True)
+    sum_n = sum(p["labelled"] for p in fitted)
     if not sum_n:
         raise UserError(f"no person with at least {args.min_keypoints} labelled keypoints")
+    sum_err = sum(p["fit"].reprojection_px * p["labelled"] for p in fitted)
+    fit_s = [p["fit"].seconds for p in fitted]
     per_image = [r["reproj_px_mean"] for r in table if r["keypoints"]]
     load = os.getloadavg()
     flat |= {"reprojection_px_mean_over_keypoints": sum_err / sum_n,
