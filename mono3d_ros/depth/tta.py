@@ -20,6 +20,13 @@ of latency, as the authors' code):
    label)`` over label pixels deeper than 1 m; EMA ``theta' <- 0.99 theta' + 0.01 theta`` on parameters only;
 6. the output is the updated student's eval-mode prediction (metric, never median-scaled).
 
+BatchNorm stays in eval mode during the update steps (``update_bn_stats=False``): the gradient then flows
+through the same function that predicts, and the running statistics stay the source's.  The authors' code
+puts the nets in ``train()`` mode, which with batch 1 replaces the statistics by those of the last ~10
+frames; their Swin backbone normalises with LayerNorm (no running statistics), so there it touches only the
+PSP head, but in a ResNet with BN everywhere it made the model forget the source domain (continual run:
+source absRel 0.1936 -> 0.2868, docs/depth_results.md).
+
 Every component is a :class:`TTAConfig` switch, so each ablation row is this one code path.  A divergence guard
 rolls the student back to its EMA teacher (or the source weights) on a non-finite or exploding loss and says
 so in the frame's stats.
@@ -68,7 +75,7 @@ class TTAConfig:
     delayed: bool = False                  # (t-1, t, t+1) pairing, output one frame late
     top_ignore_fraction: float = 0.3
     min_label_depth_m: float = 1.0
-    update_bn_stats: bool = True           # BN in train mode during the update steps (authors)
+    update_bn_stats: bool = False          # True: BN in train mode during the update steps, as the authors' code
     max_gap_s: float = 1.0                 # a larger or negative time step resets the frame pair
     drop_factor: float = 2.5               # a step > drop_factor x median step counts as dropped frames
     explode_factor: float = 20.0           # loss > explode_factor x median recent loss -> roll back
@@ -220,7 +227,8 @@ class DepthTTA:
         if p is None or p.camera.width != camera.width or p.camera.height != camera.height \
                 or not np.allclose(p.camera.K, camera.K):
             p = plan_alignment(camera, ck.source_focal_px, ck.source_camera_height_m, c.camera_height_m,
-                               c.focal_alignment, c.height_alignment, ck.arch.stride, c.max_input_size)
+                               c.focal_alignment, c.height_alignment, ck.arch.stride, c.max_input_size,
+                               source_input_height=ck.input_size[1])
             self._plan, self._objective = p, None
         return p
 
