@@ -164,3 +164,18 @@ def test_save_load_adapted_state(ckpts, tmp_path):
     torch.save({"format": "x"}, tmp_path / "wrong.pt")
     with pytest.raises(UserError, match="not an adapted-depth state"):
         other.load(tmp_path / "wrong.pt")
+
+
+def _bn_stats(net):
+    return torch.cat([m.running_mean for m in net.modules() if isinstance(m, torch.nn.BatchNorm2d)])
+
+
+@pytest.mark.parametrize("update", [False, True])
+def test_bn_statistics_stay_the_source_ones_unless_asked(ckpts, update):
+    sup, ss = ckpts
+    tta = DepthTTA(TTAConfig(camera_height_m=1.5, lr=1e-3, update_bn_stats=update), sup, ss)
+    source_stats = _bn_stats(tta.reference).clone()
+    for i, img in enumerate(frames(3, seed=5)):
+        tta.process(img, CAM, i * 100_000_000)
+    assert not torch.equal(flat(tta.student), flat(tta.reference))          # the weights did adapt
+    assert torch.equal(_bn_stats(tta.student), source_stats) != update     # statistics frozen by default
