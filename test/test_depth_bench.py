@@ -32,7 +32,7 @@ def args_for(weights, tmp_path, *extra):
     bench.add_arguments(parser)
     return parser.parse_args(["--sup", str(weights / "sup.pt"), "--selfsup", str(weights / "ss.pt"),
                               "--frames", "3", "--speed-frames", "3", "--plot", str(tmp_path / "acc.png"),
-                              "--json", str(tmp_path / "d.json"), "--source-domain", "source,width=128,height=96",
+                              "--json", str(tmp_path / "d.json"), "--out", str(tmp_path / "t.txt"), "--source-domain", "source,width=128,height=96",
                               *extra])
 
 
@@ -47,9 +47,21 @@ def test_bench_depth_runs_and_reports(weights, tmp_path, capsys):
     assert 0 < flat[key] < 100
     assert flat["speed.adapt_predict_ms_median"] > flat["speed.inference_ms_median"] > 0
     assert (tmp_path / "acc.png").stat().st_size > 1000
+    written = (tmp_path / "t.txt").read_text()
+    assert "scale_alignment" in written and "load average" in written and "continual" in written
+
+
+def test_bench_depth_speed_only(weights, tmp_path, capsys):
+    assert bench.run(args_for(weights, tmp_path, "--parts", "speed")) == 0
+    out = capsys.readouterr().out
+    assert "adapt+predict" in out and "load average" in out and "abs_rel" not in out
+    flat = json.loads((tmp_path / "d.json").read_text())
+    assert flat["speed.frames"] == 3 and flat["speed.loadavg_1min"] >= 0
 
 
 def test_bench_depth_user_errors(weights, tmp_path):
+    with pytest.raises(UserError, match="--parts"):
+        bench.run(args_for(weights, tmp_path, "--parts", "everything"))
     with pytest.raises(UserError, match="unknown row"):
         bench.run(args_for(weights, tmp_path, "--rows", "nope"))
     with pytest.raises(UserError, match="bad domain override"):

@@ -14,6 +14,7 @@ many GT pixels were predicted).
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
@@ -21,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from mono3d_ros.bench.report import add_json_argument, emit
+from mono3d_ros.bench.report import add_json_argument, emit, format_table
 from mono3d_ros.camera import PinholeCamera
 from mono3d_ros.depth.checkpoint import DepthCheckpoint, load_checkpoint
 from mono3d_ros.depth.metrics import METRIC_NAMES, MetricMean, evaluate_depth
@@ -32,6 +33,7 @@ WEIGHTS = Path(__file__).resolve().parent.parent / "weights"
 DEFAULT_DOMAINS = ("ddad,seed=101", "waymo,condition=dusk,seed=102",
                    "source,width=400,height=160,focal=300,camera_height=1.4,condition=rain,seed=103")
 SOURCE_DOMAIN = "source,seed=100"
+PARTS = ("ablation", "continual", "speed")
 
 #: ablation rows (thesis table 6.x order): name -> TTAConfig overrides
 ROWS: dict[str, dict] = {
@@ -43,6 +45,7 @@ ROWS: dict[str, dict] = {
     "both_pseudo": dict(consistency=False, ema=False),
     "consistency": dict(ema=False),
     "full": dict(),
+    "full_bn_update": dict(update_bn_stats=True),  # the authors' train-mode BN (not a thesis row; for comparison)
 }
 
 
@@ -62,9 +65,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speed-frames", type=int, default=50)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--channels-last", action="store_true", help="run the networks in NHWC memory format")
-    parser.add_argument("--no-bn-update", action="store_true",
-                        help="keep BatchNorm statistics frozen during adaptation (authors: updated, batch 1)")
+    parser.add_argument("--bn-update", action="store_true",
+                        help="update BatchNorm statistics during adaptation, batch 1, as the authors' code "
+                             "(default: frozen source statistics)")
+    parser.add_argument("--parts", default=",".join(PARTS),
+                        help=f"comma-separated parts to run ({', '.join(PARTS)}); 'speed' alone renders only "
+                             "--speed-frames source frames (quick re-run on a quiet machine)")
     parser.add_argument("--plot", type=Path, default=Path("out/bench_depth_accumulated_rmse.png"))
+    parser.add_argument("--out", type=Path, default=Path("out/bench_depth.txt"),
+                        help="write the printed table, checks and speed line to this text file too")
     add_json_argument(parser)
 
 
@@ -161,7 +170,61 @@ def _speed(sup: DepthCheckpoint, selfsup: DepthCheckpoint, base: TTAConfig, doma
         tp.append(time.perf_counter() - t1)
     a, p = float(np.median(ta[2:] or ta)) * 1e3, float(np.median(tp[2:] or tp)) * 1e3
     W, H = adapt._plan.input_size
-    return {"speed_input": f"{W}x{H}", "adapt_predict_ms_median": a, "inference_ms_median": p, "ratio": a / p}
+    load = os.getloadavg()
+    return {"speed_input": f"{W}x{H}", "frames": len(ta), "adapt_predict_ms_median": a, "inference_ms_median": p,
+            "ratio": a / p, "loadavg_1min": load[0], "loadavg_5min": load[1]}
+
+
+def _ablation(domains: list[Domain], rows: list[str], base: TTAConfig, sup: DepthCheckpoint,
+              selfsup: DepthCheckpoint, flat: dict) -> tuple[list[dict], list[tuple[str, bool]]]:
+    """Every row on every domain from the source weights: the table rows and the issue's checks."""
+    table = []
+    for d in domains:
+        for row in rows:
+            tta = DepthTTA(replace(base, **ROWS[row]), sup, selfsup if ROWS[row].get("adapt", True) else None)
+            raw, med = run_domain(tta, d)
+            m, mm = raw.mean(), med.mean()
+            W, H = tta._plan.input_size
+            table.append({"domain": d.name, "row": row, "input": f"{W}x{H}", **{k: m[k] for k in METRIC_NAMES},
+                          "abs_rel_med": mm["abs_rel"], "rmse_med": mm["rmse"], "a1_med": mm["a1"],
+                          "coverage": m["coverage"]})
+            for k in METRIC_NAMES:
+                flat[f"{d.name}.{row}.{k}"] = m[k]
+                flat[f"{d.name}.{row}.{k}_median_scaled"] = mm[k]
+            print(f"  {d.name} {row}: abs_rel {m['abs_rel']:.4f}", flush=True)
+    checks = []
+    for d in domains:
+        got = {r["row"]: r["abs_rel"] for r in table if r["domain"] == d.name}
+        if {"full", "scale_alignment"} <= got.keys():
+            checks.append((f"{d.name}: full {got['full']:.4f} < scale alignment {got['scale_alignment']:.4f} (absRel)",
+                           got["full"] < got["scale_alignment"]))
+        if {"supervised_source", "scale_alignment"} <= got.keys():
+            cut = 1 - got["scale_alignment"] / got["supervised_source"]
+            flat[f"{d.name}.scale_alignment_abs_rel_cut"] = cut
+            checks.append((f"{d.name}: scale alignment cuts absRel by {cut:.1%} (>= 40 %)", cut >= 0.4))
+    return table, checks
+
+
+def _continual(domains: list[Domain], source: Domain, base: TTAConfig, sup: DepthCheckpoint,
+               selfsup: DepthCheckpoint, flat: dict, plot: Path) -> list[tuple[str, bool]]:
+    """The full method over all shifted domains in sequence, then the source domain, never reset."""
+    full, sa = DepthTTA(base, sup, selfsup), DepthTTA(replace(base, **ROWS["scale_alignment"]), sup, None)
+    curves: dict[str, list[float]] = {"full (continual)": [], "scale alignment only": []}
+    boundaries = []
+    for d in domains + [source]:
+        boundaries.append((len(curves["full (continual)"]), d.name))
+        after, _ = run_domain(full, d, curves["full (continual)"])
+        reference, _ = run_domain(sa, d, curves["scale alignment only"])
+        a, r = after.mean()["abs_rel"], reference.mean()["abs_rel"]
+        flat |= {f"continual.{d.name}.abs_rel": a, f"continual.{d.name}.abs_rel_scale_alignment_only": r}
+        print(f"  continual {d.name}: abs_rel {a:.4f} (scale alignment only {r:.4f})", flush=True)
+    change = a / r - 1
+    flat |= {"continual.source_abs_rel_after": a, "continual.source_abs_rel_unadapted": r,
+             "continual.source_abs_rel_change": change, "continual.rollbacks": full.rollbacks,
+             "continual.accumulated_rmse_full_m": float(np.sum(curves["full (continual)"])),
+             "continual.accumulated_rmse_scale_alignment_m": float(np.sum(curves["scale alignment only"]))}
+    _plot(curves, boundaries, plot)
+    return [(f"continual: source absRel {a:.4f} vs unadapted {r:.4f} ({change:+.1%}, within 5 %)", change <= 0.05)]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -170,63 +233,44 @@ def run(args: argparse.Namespace) -> int:
     unknown = set(rows) - set(ROWS)
     if unknown:
         raise UserError(f"unknown row(s) {', '.join(sorted(unknown))} (choose from {', '.join(ROWS)})")
+    parts = {p.strip() for p in args.parts.split(",") if p.strip()}
+    if not parts or parts - set(PARTS):
+        raise UserError(f"--parts: choose from {', '.join(PARTS)}, got {args.parts!r}")
     if args.frames < 2:
         raise UserError("--frames must be at least 2")
     sup, selfsup = load_checkpoint(args.sup), load_checkpoint(args.selfsup)
     base = TTAConfig(lr=args.lr, steps=args.steps, delayed=args.delayed, channels_last=args.channels_last,
-                     update_bn_stats=not args.no_bn_update)
+                     update_bn_stats=args.bn_update)
     specs = args.domain or list(DEFAULT_DOMAINS)
-    print(f"rendering {len(specs)} shifted domains + source, {args.frames} frames each", flush=True)
-    domains = [render(s, args.frames) for s in specs]
-    source = render(args.source_domain, args.frames)
+    shifted = parts & {"ablation", "continual"}
+    print(f"rendering {len(specs) if shifted else 0} shifted domains + source, "
+          f"{args.frames if shifted else args.speed_frames} frames each", flush=True)
+    domains = [render(s, args.frames) for s in specs] if shifted else []
+    source = render(args.source_domain, args.frames if "continual" in parts else args.speed_frames)
 
-    table, flat = [], {}
-    for d in domains:
-        for row in rows:
-            tta = DepthTTA(replace(base, **ROWS[row]), sup, selfsup if ROWS[row].get("adapt", True) else None)
-            raw, med = run_domain(tta, d)
-            m, mm = raw.mean(), med.mean()
-            table.append({"domain": d.name, "row": row, **{k: m[k] for k in METRIC_NAMES},
-                          "abs_rel_med": mm["abs_rel"], "a1_med": mm["a1"], "coverage": m["coverage"]})
-            for k in METRIC_NAMES:
-                flat[f"{d.name}.{row}.{k}"] = m[k]
-                flat[f"{d.name}.{row}.{k}_median_scaled"] = mm[k]
-            print(f"  {d.name} {row}: abs_rel {m['abs_rel']:.4f}", flush=True)
-
-    checks = []
-    for d in domains:
-        got = {r["row"]: r["abs_rel"] for r in table if r["domain"] == d.name}
-        if {"full", "scale_alignment"} <= got.keys():
-            checks.append((f"{d.name}: full < scale alignment (absRel)", got["full"] < got["scale_alignment"]))
-        if {"supervised_source", "scale_alignment"} <= got.keys():
-            cut = 1 - got["scale_alignment"] / got["supervised_source"]
-            flat[f"{d.name}.scale_alignment_abs_rel_cut"] = cut
-            checks.append((f"{d.name}: scale alignment cuts absRel by {cut:.0%} (>= 40 %)", cut >= 0.4))
-
-    # continual run: all shifted domains, then the source domain, never reset
-    full, sa = DepthTTA(base, sup, selfsup), DepthTTA(replace(base, **ROWS["scale_alignment"]), sup, None)
-    curves: dict[str, list[float]] = {"full (continual)": [], "scale alignment only": []}
-    boundaries = []
-    for d in domains + [source]:
-        boundaries.append((len(curves["full (continual)"]), d.name))
-        after, _ = run_domain(full, d, curves["full (continual)"])
-        reference, _ = run_domain(sa, d, curves["scale alignment only"])
-    src_after, src_ref = after.mean()["abs_rel"], reference.mean()["abs_rel"]
-    change = src_after / src_ref - 1
-    flat |= {"continual.source_abs_rel_after": src_after, "continual.source_abs_rel_unadapted": src_ref,
-             "continual.source_abs_rel_change": change}
-    checks.append((f"continual: source absRel {src_after:.4f} vs unadapted {src_ref:.4f} ({change:+.1%}, within 5 %)",
-                   change <= 0.05))
-    _plot(curves, boundaries, args.plot)
-
-    speed = _speed(sup, selfsup, base, source, min(args.speed_frames, len(source.frames)))
-    flat |= {f"speed.{k}": v for k, v in speed.items()}
-    emit(table, flat, args.json, title=f"depth TTA ablation (absRel..a3 without median scaling; "
-                                       f"*_med with it), {args.frames} frames/domain")
-    print(f"speed at {speed['speed_input']} ({args.threads} thread(s)): adapt+predict "
-          f"{speed['adapt_predict_ms_median']:.1f} ms, inference {speed['inference_ms_median']:.1f} ms, "
-          f"ratio {speed['ratio']:.1f} (bar <= 200 ms)")
-    for text, ok in checks:
-        print(f"[{'PASS' if ok else 'FAIL'}] {text}")
-    print(f"accumulated RMSE plot: {args.plot}")
+    table, checks, flat, lines = [], [], {}, []
+    if "ablation" in parts:
+        table, checks = _ablation(domains, rows, base, sup, selfsup, flat)
+    if "continual" in parts:
+        checks += _continual(domains, source, base, sup, selfsup, flat, args.plot)
+    if "speed" in parts:
+        speed = _speed(sup, selfsup, base, source, min(args.speed_frames, len(source.frames)))
+        flat |= {f"speed.{k}": v for k, v in speed.items()}
+        lines.append(f"speed at {speed['speed_input']} ({args.threads} thread(s), {speed['frames']} frames, load "
+                     f"average {speed['loadavg_1min']:.2f} / {speed['loadavg_5min']:.2f}): adapt+predict "
+                     f"{speed['adapt_predict_ms_median']:.1f} ms, inference {speed['inference_ms_median']:.1f} ms, "
+                     f"ratio {speed['ratio']:.1f} (bar adapt+predict <= 200 ms)")
+        checks.append((f"adapt+predict {speed['adapt_predict_ms_median']:.1f} ms <= 200 ms",
+                       speed["adapt_predict_ms_median"] <= 200))
+    title = (f"depth TTA ablation (absRel..a3 without median scaling; *_med with it), {args.frames} frames/domain, "
+             f"lr {args.lr}, steps {args.steps}, {'delayed' if args.delayed else 'pair'} mode, "
+             f"BN statistics {'updated' if args.bn_update else 'frozen'}")
+    lines += [f"[{'PASS' if ok else 'FAIL'}] {text}" for text, ok in checks]
+    if "continual" in parts:
+        lines.append(f"accumulated RMSE plot: {args.plot}")
+    emit(table, flat, args.json, title=title)
+    print("\n".join(lines))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text((format_table(table, title) + "\n" if table else "") + "\n".join(lines) + "\n")
+    print(f"wrote {args.out}")
     return 0
