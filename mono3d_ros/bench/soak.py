@@ -10,7 +10,8 @@ measured period of ``--duration`` seconds starts.  Per node it reports, and chec
   below ``--memory-bar`` MB (issue 7: 50 MB);
 - end-to-end latency (output arrival - input stamp) of every output, p50/p95/max over the period and p95
   over its first and last ``--window`` seconds (at least 5 outputs each): the last p95 at most
-  ``--latency-factor`` x the first.  Why a ratio of the node's own early latency and why 2: on a shared
+  ``--latency-factor`` x the first (a first p95 below ``--latency-floor``, 100 ms, counts as 100 ms: for a
+  fast algorithm a few ms of scheduling jitter would otherwise decide the ratio).  Why a ratio of the node's own early latency and why 2: on a shared
   machine the per-frame work time changes with the load by up to about 2x, so an absolute bound would test
   the neighbours; a backlog instead grows latency without bound (at 30 Hz into a node doing 3 frames/s, by
   9 s every second, thousands of times the first window over 30 minutes), so 2x separates the two;
@@ -66,6 +67,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--memory-bar", type=float, default=50.0, metavar="MB", help="largest RSS growth per node")
     parser.add_argument("--latency-factor", type=float, default=2.0,
                         help="largest ratio of the last window's latency p95 to the first window's")
+    parser.add_argument("--latency-floor", type=float, default=100.0, metavar="MS",
+                        help="first-window p95 below this counts as this in the ratio (scheduling noise)")
     parser.add_argument("--sample-period", type=float, default=5.0, metavar="S", help="memory/load sampling period")
     parser.add_argument("--ready-timeout", type=float, default=600.0, metavar="S",
                         help="give up if a node has published nothing after S seconds")
@@ -237,7 +240,7 @@ def run(args: argparse.Namespace) -> int:
             "latency_ms_p50": percentile_ms(lat, 50), "latency_ms_p95": percentile_ms(lat, 95),
             "latency_ms_max": max(lat) * 1000.0 if lat else float("nan"),
             "latency_ms_p95_first": first_p95, "latency_ms_p95_last": last_p95,
-            "latency_p95_ratio": last_p95 / first_p95 if first_p95 > 0 else float("nan"),
+            "latency_p95_ratio": last_p95 / max(first_p95, args.latency_floor),
             "frames_sent": sent[name], "frames_received": delta.get("frames_received", 0),
             "frames_processed": delta.get("frames_processed", 0), "frames_dropped": delta.get("frames_dropped", 0),
             "frames_skipped": delta.get("frames_skipped", 0), "queue_peak": int(queue_peak),

@@ -1,0 +1,40 @@
+"""Shortened `mono3d bench soak`: the three node processes fed at 30 Hz for 30 s, same checks as the full
+benchmark with looser bounds.  Fast stand-in algorithms (a 4 Hz depth one, so stale frames are dropped)
+keep it short; the full 30-minute run with the real algorithms is in docs/reliability.md."""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+TEST_DIR = Path(__file__).parent
+pytestmark = [pytest.mark.timeout(180),
+              pytest.mark.skipif(not (ROOT / "bags" / "indoor_sit" / "metadata.yaml").is_file(),
+                                 reason="sample bags not generated (mono3d sim sample-bags)")]
+
+
+def test_short_soak_keeps_memory_latency_and_queues_bounded(tmp_path, run_mono3d, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(TEST_DIR), os.environ.get("PYTHONPATH", "")]))
+    result = run_mono3d(
+        "bench", "soak", "--duration", "30", "--warmup", "3", "--window", "10", "--sample-period", "2",
+        "--latency-factor", "3", "--ready-timeout", "90", "--drain-timeout", "20", "--out", tmp_path,
+        "--json", tmp_path / "soak.json", "--set",
+        "depth_tta_node.algorithm=test_nodes_plugins:slow_constant_depth",
+        "occupancy_node.algorithm=test_nodes_badinput_plugins:tiny_occupancy",
+        "mocap_node.algorithm=test_nodes_badinput_plugins:keypoint_bodies", timeout=170)
+    report = json.loads((tmp_path / "soak.json").read_text())
+    assert result.returncode == 0 and report["passed"], result.stdout + result.stderr
+    for node in ("depth_tta_node", "occupancy_node", "mocap_node"):
+        assert report[f"{node}_rss_growth_mb"] < 50
+        assert report[f"{node}_outputs"] > 0 and report[f"{node}_latency_p95_ratio"] <= 3
+        assert report[f"{node}_queue_peak"] <= report[f"{node}_queue_bound"]
+        assert report[f"{node}_all_frames_accounted"] is True and report[f"{node}_exit_code"] == 0
+        assert report[f"{node}_frames_received"] > 0.5 * report[f"{node}_frames_sent"]  # the feed really ran
+    # 30 Hz into a 4 Hz algorithm: most frames dropped (counted), latency stays around one frame of work
+    assert report["depth_tta_node_frames_dropped"] > report["depth_tta_node_frames_processed"]
+    assert report["depth_tta_node_latency_ms_p95"] < 1500
+    assert 25 <= report["duration_s"] < 40 and "load (1 min)" in result.stdout
