@@ -11,10 +11,11 @@ measured period of ``--duration`` seconds starts.  Per node it reports, and chec
 - end-to-end latency (output arrival - input stamp) of every output, p50/p95/max over the period and p95
   over its first and last ``--window`` seconds (at least 5 outputs each): the last p95 at most
   ``--latency-factor`` x the first (a first p95 below ``--latency-floor``, 100 ms, counts as 100 ms: for a
-  fast algorithm a few ms of scheduling jitter would otherwise decide the ratio).  Why a ratio of the node's own early latency and why 2: on a shared
-  machine the per-frame work time changes with the load by up to about 2x, so an absolute bound would test
-  the neighbours; a backlog instead grows latency without bound (at 30 Hz into a node doing 3 frames/s, by
-  9 s every second, thousands of times the first window over 30 minutes), so 2x separates the two;
+  fast algorithm a few ms of scheduling jitter would otherwise decide the ratio).  Why a ratio of the
+  node's own early latency and why 2: on a shared machine the per-frame work time changes with the load by
+  up to about 2x, so an absolute bound would test the neighbours; a backlog instead grows latency without
+  bound (at 30 Hz into a node doing 3 frames/s, by 9 s every second, thousands of times the first window
+  over 30 minutes), so 2x separates the two;
 - stale frames: received, processed, dropped (replaced in the one-slot mailbox) and skipped, from the
   node's /diagnostics, during the period; after the feed stops every received frame must be accounted for;
 - queues: the peak of ``frames_waiting_for_partners`` (the pairing queue, the only queue a node keeps)
@@ -31,7 +32,7 @@ import contextlib
 import importlib
 import os
 import time
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable
 
@@ -143,8 +144,8 @@ def percentile_ms(values: list[float], q: float) -> float:
 def window_p95_ms(samples: list[tuple[float, float]], start: float, end: float, window: float) -> tuple[float, float]:
     """p95 of the latencies in the first and last ``window`` s of [start, end] (at least MIN_WINDOW_OUTPUTS)."""
     period = [(t, lat) for t, lat in samples if start <= t <= end]
-    first = [lat for t, lat in period if t <= start + window] or []
-    last = [lat for t, lat in period if t >= end - window] or []
+    first = [lat for t, lat in period if t <= start + window]
+    last = [lat for t, lat in period if t >= end - window]
     if len(first) < MIN_WINDOW_OUTPUTS:
         first = [lat for _, lat in period[:MIN_WINDOW_OUTPUTS]]
     if len(last) < MIN_WINDOW_OUTPUTS:
@@ -152,11 +153,30 @@ def window_p95_ms(samples: list[tuple[float, float]], start: float, end: float, 
     return percentile_ms(first, 95), percentile_ms(last, 95)
 
 
-def run(args: argparse.Namespace) -> int:
-    if args.duration <= 0 or args.rate <= 0 or args.window <= 0:
-        raise UserError("--duration, --rate and --window must be positive")
-    groups = soak_specs(args)
-    specs = [s for _, specs in groups for s in specs]
+@dataclass
+class Measured:
+    """What one soak saw; per-node dicts are keyed by node name, times are ``time.monotonic``."""
+
+    t0: float
+    t1: float
+    ready_s: float
+    latency: dict[str, list[tuple[float, float]]]
+    rss: dict[str, list[float]]
+    counters_start: dict[str, dict[str, int]]
+    counters_end: dict[str, dict[str, int]]
+    sent: dict[str, int]
+    late: dict[str, int]
+    queue_peak: dict[str, float]
+    drained: dict[str, bool]
+    exit_codes: dict[str, int]
+    loads: list[float] = field(default_factory=list)
+    load_start: float = float("nan")
+    load_end: float = float("nan")
+
+
+def measure(args: argparse.Namespace, groups: list[tuple[Path, list[NodeSpec]]]) -> Measured:
+    """Start the nodes and feeds, wait until each node published, warm up, measure, drain, stop."""
+    specs = [s for _, group in groups for s in group]
     with ros_node("mono3d_bench_soak") as node, NodeProcesses(specs, log_dir=args.out / "logs") as nodes, \
             contextlib.ExitStack() as running:  # feeds stop first, also on errors, before ROS shuts down
         executor = SingleThreadedExecutor(context=node.context)
@@ -165,15 +185,15 @@ def run(args: argparse.Namespace) -> int:
         for bag, group in groups:
             topics = sorted({v for s in group for k, v in s.remap.items() if k in INPUT_NAMES})
             bag_topics = {t.removeprefix(f"/soak/{bag.name}"): t for t in topics}
-            image = next(s.remap["image"] for s in group)
-            feeds.append(LoopFeed(node, load_frames(bag, bag_topics), image, args.rate))
+            feeds.append(LoopFeed(node, load_frames(bag, bag_topics), group[0].remap["image"], args.rate))
         probe = Probe(node, {s.name: timed_output(s) for s in specs}, ("frames_waiting_for_partners",))
 
-        def spin(seconds: float, until: Callable[[], bool] = lambda: False, every: Callable[[], None] | None = None) -> bool:
+        def spin(seconds: float, until: Callable[[], bool] = lambda: False,
+                 every: Callable[[], None] | None = None) -> bool:
             end, next_sample = time.monotonic() + seconds, time.monotonic()
             while time.monotonic() < end:
                 executor.spin_once(timeout_sec=0.05)
-                dead = [name for name, code in nodes.exited()]
+                dead = [name for name, _ in nodes.exited()]
                 if dead:
                     raise UserError(f"node {', '.join(dead)} exited during the soak (logs: {args.out / 'logs'})")
                 if until():
@@ -183,7 +203,12 @@ def run(args: argparse.Namespace) -> int:
                     next_sample += args.sample_period
             return until()
 
-        load_start = os.getloadavg()
+        def accounted(name: str) -> bool:
+            c = probe.counters(name)
+            return c.get("frames_received", -1) == sum(c.get(k, 0) for k in (
+                "frames_processed", "frames_dropped", "frames_skipped", "frames_waiting_for_partners"))
+
+        load_start = os.getloadavg()[0]
         for feed in feeds:
             feed.start()
             running.callback(feed.stop)
@@ -195,81 +220,92 @@ def run(args: argparse.Namespace) -> int:
         ready_s = time.monotonic() - started
         spin(args.warmup)
         pids = {name: proc.pid for name, proc in nodes.procs.items()}
-        rss: dict[str, list[float]] = {name: [rss_mb(pid)] for name, pid in pids.items()}
+        rss = {name: [rss_mb(pid)] for name, pid in pids.items()}
         loads: list[float] = []
-        base = {s.name: probe.counters(s.name) for s in specs}
-        sent0 = [f.sent for f in feeds]
-        t0 = time.monotonic()
 
         def sample() -> None:
             loads.append(os.getloadavg()[0])
             for name, pid in pids.items():
                 rss[name].append(rss_mb(pid))
 
+        counters_start, sent0 = {s.name: probe.counters(s.name) for s in specs}, [f.sent for f in feeds]
+        t0 = time.monotonic()
         spin(args.duration, every=sample)
         t1 = time.monotonic()
         sample()
-        end = {s.name: probe.counters(s.name) for s in specs}
+        counters_end = {s.name: probe.counters(s.name) for s in specs}
         sent = {s.name: f.sent - s0 for f, s0, (_, group) in zip(feeds, sent0, groups) for s in group}
         late = {s.name: f.late for f, (_, group) in zip(feeds, groups) for s in group}
         for feed in feeds:
             feed.stop()
-
-        def accounted(name: str) -> bool:
-            c = probe.counters(name)
-            return c.get("frames_received", -1) == sum(c.get(k, 0) for k in (
-                "frames_processed", "frames_dropped", "frames_skipped", "frames_waiting_for_partners"))
-
         spin(args.drain_timeout, lambda: all(accounted(s.name) for s in specs))
         drained = {s.name: accounted(s.name) for s in specs}
-        load_end = os.getloadavg()
+        load_end = os.getloadavg()[0]
         exit_codes = nodes.stop(STOP_TIMEOUT_S)
+    return Measured(t0, t1, ready_s, probe.latency, rss, counters_start, counters_end, sent, late,
+                    {s.name: probe.peak[s.name].get("frames_waiting_for_partners", 0.0) for s in specs},
+                    drained, exit_codes, loads, load_start, load_end)
 
-    rows, flat, failures, skipped_rows = [], {}, [], []
+
+def node_result(args: argparse.Namespace, spec: NodeSpec,
+                m: Measured) -> tuple[dict[str, Any], dict[str, int], list[str]]:
+    """One node's row (metric -> value), its skipped frames by cause, and the bars it missed."""
+    name = spec.name
+    lat = [lat for t, lat in m.latency[name] if m.t0 <= t <= m.t1]
+    first_p95, last_p95 = window_p95_ms(m.latency[name], m.t0, m.t1, args.window)
+    delta = {k: v - m.counters_start[name].get(k, 0) for k, v in m.counters_end[name].items()}
+    skipped = {k.removeprefix("skipped_"): v for k, v in sorted(delta.items()) if k.startswith("skipped_") and v}
+    rss = m.rss[name]
+    row = {
+        "rss_mb_start": rss[0], "rss_mb_end": rss[-1], "rss_mb_max": max(rss), "rss_growth_mb": rss[-1] - rss[0],
+        "outputs": len(lat), "output_rate_hz": len(lat) / (m.t1 - m.t0),
+        "latency_ms_p50": percentile_ms(lat, 50), "latency_ms_p95": percentile_ms(lat, 95),
+        "latency_ms_max": max(lat) * 1000.0 if lat else float("nan"),
+        "latency_ms_p95_first": first_p95, "latency_ms_p95_last": last_p95,
+        "latency_p95_ratio": last_p95 / max(first_p95, args.latency_floor),
+        "frames_sent": m.sent[name], "frames_received": delta.get("frames_received", 0),
+        "frames_processed": delta.get("frames_processed", 0), "frames_dropped": delta.get("frames_dropped", 0),
+        "frames_skipped": delta.get("frames_skipped", 0), "feed_late_ticks": m.late[name],
+        "queue_peak": int(m.queue_peak[name]), "queue_bound": sync_queue_size(spec),
+        "all_frames_accounted": m.drained[name], "exit_code": m.exit_codes.get(name, -1),
+    }
+    missed = [why for ok, why in (
+        (row["rss_growth_mb"] < args.memory_bar,
+         f"RSS grew {row['rss_growth_mb']:.1f} MB (bar {args.memory_bar:g} MB)"),
+        (row["latency_p95_ratio"] <= args.latency_factor,
+         f"latency p95 last/first window {row['latency_p95_ratio']:.2f} (bar {args.latency_factor:g})"),
+        (len(lat) > 0, "no outputs in the measured period"),
+        (row["queue_peak"] <= row["queue_bound"],
+         f"pairing queue peaked at {row['queue_peak']} > {row['queue_bound']}"),
+        (m.drained[name], "frames not accounted for after the feed stopped"),
+        (row["exit_code"] == 0, f"exit status {row['exit_code']}"),
+    ) if not ok]
+    return row, skipped, missed
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.duration <= 0 or args.rate <= 0 or args.window <= 0:
+        raise UserError("--duration, --rate and --window must be positive")
+    groups = soak_specs(args)
+    specs = [s for _, group in groups for s in group]
+    m = measure(args, groups)
+    rows, flat, failures, skipped_rows = {}, {}, [], []
     for spec in specs:
-        name = spec.name
-        lat = [lat for t, lat in probe.latency[name] if t0 <= t <= t1]
-        first_p95, last_p95 = window_p95_ms(probe.latency[name], t0, t1, args.window)
-        delta = {k: end[name].get(k, 0) - base[name].get(k, 0) for k in end[name]}
-        skipped = {k.removeprefix("skipped_"): v for k, v in sorted(delta.items()) if k.startswith("skipped_") and v}
-        growth = rss[name][-1] - rss[name][0]
-        queue_peak = probe.peak[name].get("frames_waiting_for_partners", 0.0)
-        row = {
-            "node": name, "rss_mb_start": rss[name][0], "rss_mb_end": rss[name][-1], "rss_mb_max": max(rss[name]),
-            "rss_growth_mb": growth, "outputs": len(lat), "output_rate_hz": len(lat) / (t1 - t0),
-            "latency_ms_p50": percentile_ms(lat, 50), "latency_ms_p95": percentile_ms(lat, 95),
-            "latency_ms_max": max(lat) * 1000.0 if lat else float("nan"),
-            "latency_ms_p95_first": first_p95, "latency_ms_p95_last": last_p95,
-            "latency_p95_ratio": last_p95 / max(first_p95, args.latency_floor),
-            "frames_sent": sent[name], "frames_received": delta.get("frames_received", 0),
-            "frames_processed": delta.get("frames_processed", 0), "frames_dropped": delta.get("frames_dropped", 0),
-            "frames_skipped": delta.get("frames_skipped", 0), "queue_peak": int(queue_peak),
-            "queue_bound": sync_queue_size(spec), "all_frames_accounted": drained[name],
-            "exit_code": exit_codes.get(name, -1),
-        }
-        rows.append(row)
-        flat.update({f"{name}_{k}": v for k, v in row.items() if k != "node"})
-        flat.update({f"{name}_skipped_{cause}": n for cause, n in skipped.items()})
-        skipped_rows.append({"node": name, "skipped": ", ".join(f"{c} {n}" for c, n in skipped.items()) or "none"})
-        flat[f"{name}_feed_late_ticks"] = late[name]
-        failures += [f"{name}: {why}" for ok, why in (
-            (growth < args.memory_bar, f"RSS grew {growth:.1f} MB (bar {args.memory_bar:g} MB)"),
-            (row["latency_p95_ratio"] <= args.latency_factor,
-             f"latency p95 last/first window {row['latency_p95_ratio']:.2f} (bar {args.latency_factor:g})"),
-            (len(lat) > 0, "no outputs in the measured period"),
-            (queue_peak <= row["queue_bound"], f"pairing queue peaked at {queue_peak:g} > {row['queue_bound']}"),
-            (drained[name], "frames not accounted for after the feed stopped"),
-            (row["exit_code"] == 0, f"exit status {row['exit_code']}"),
-        ) if not ok]
-    flat.update({"duration_s": t1 - t0, "ready_s": ready_s, "warmup_s": args.warmup, "window_s": args.window,
-                 "rate_hz": args.rate, "load_1min_start": load_start[0], "load_1min_end": load_end[0],
-                 "load_1min_mean": float(np.mean(loads)) if loads else float("nan"),
-                 "load_1min_max": float(max(loads)) if loads else float("nan"), "passed": not failures})
-    title = (f"soak: {t1 - t0:.0f} s at {args.rate:g} Hz after {ready_s:.0f} s start-up + {args.warmup:g} s warm-up; "
-             f"load (1 min) start {load_start[0]:.2f}, mean {flat['load_1min_mean']:.2f}, "
-             f"max {flat['load_1min_max']:.2f}, end {load_end[0]:.2f} (os.getloadavg, {os.cpu_count()} CPUs)")
-    by_metric = [{"metric": key, **{row["node"]: row[key] for row in rows}} for key in rows[0] if key != "node"]
-    emit(by_metric, flat, args.json, title)
+        row, skipped, missed = node_result(args, spec, m)
+        rows[spec.name] = row
+        flat.update({f"{spec.name}_{k}": v for k, v in row.items()})
+        flat.update({f"{spec.name}_skipped_{cause}": n for cause, n in skipped.items()})
+        skipped_rows.append({"node": spec.name, "skipped": ", ".join(f"{c} {n}" for c, n in skipped.items()) or "none"})
+        failures += [f"{spec.name}: {why}" for why in missed]
+    loads = m.loads or [float("nan")]
+    flat.update({"duration_s": m.t1 - m.t0, "ready_s": m.ready_s, "warmup_s": args.warmup, "window_s": args.window,
+                 "rate_hz": args.rate, "load_1min_start": m.load_start, "load_1min_end": m.load_end,
+                 "load_1min_mean": float(np.mean(loads)), "load_1min_max": float(max(loads)), "passed": not failures})
+    title = (f"soak: {m.t1 - m.t0:.0f} s at {args.rate:g} Hz after {m.ready_s:.0f} s start-up + {args.warmup:g} s "
+             f"warm-up; load (1 min) start {m.load_start:.2f}, mean {flat['load_1min_mean']:.2f}, "
+             f"max {flat['load_1min_max']:.2f}, end {m.load_end:.2f} (os.getloadavg, {os.cpu_count()} CPUs)")
+    metrics = next(iter(rows.values()))
+    emit([{"metric": key, **{name: row[key] for name, row in rows.items()}} for key in metrics], flat, args.json, title)
     print(format_table(skipped_rows, "skipped frames by cause during the period"))
     for failure in failures:
         print(f"FAIL {failure}")
