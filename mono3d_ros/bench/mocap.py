@@ -1,7 +1,8 @@
 """``mono3d bench mocap``: MoCapDeform ablation on simulated indoor sequences (thesis ch. 5 metrics).
 
 Variants: ``stage1`` (keypoint fit only), ``prox`` (PROX-style: static scene, nearest-vertex contacts of the
-contact parts, normal-test penetration in place of PROX's SDF), ``s1s2`` (stages 1+2) and ``full`` (1+2+3).
+contact parts, normal-test penetration in place of PROX's SDF; no scene choice among the stage-1 hypotheses and
+no depth search, which PROX has not), ``s1s2`` (stages 1+2) and ``full`` (1+2+3).
 Metrics per variant (means over all frames of all sequences): PJE, V2V, p-PJE, p-V2V (mm), non-collision
 against the ground-truth deformed scene, scene-deformation error (mm) and the error of leaving the scene
 undeformed; median seconds per stage over the warm-started frames (all but the first of each sequence).
@@ -73,10 +74,14 @@ def _sequence_configs(args: argparse.Namespace):
 
 
 def _pipeline_config(variant: str):
+    from mono3d_ros.mocap.fit_global import Stage2Config
     from mono3d_ros.mocap.pipeline import PipelineConfig
 
-    return {"stage1": PipelineConfig(stages=1), "prox": PipelineConfig(stages=3, deform=False, raycast=False),
-            "s1s2": PipelineConfig(stages=2), "full": PipelineConfig(stages=3)}[variant]
+    # PROX has neither the scene's choice among pose hypotheses nor the depth search along the ray
+    prox = PipelineConfig(stages=3, deform=False, raycast=False, scene_hypotheses=False,
+                          stage2=Stage2Config(depth_search=False))
+    return {"stage1": PipelineConfig(stages=1), "prox": prox, "s1s2": PipelineConfig(stages=2),
+            "full": PipelineConfig(stages=3)}[variant]
 
 
 def _frame_metrics(result, frame, scene_rest: np.ndarray, faces: np.ndarray) -> dict[str, float]:
@@ -153,7 +158,8 @@ def run(args: argparse.Namespace) -> int:
         frames = list(seq.frames())
         scene = SceneMesh(seq.scene_in_camera(), seq.scene.faces, seq.scene.labels)
         t = time.perf_counter()
-        cold = [InitialFitter(body).fit_person(kp, "coco17", seq.camera).params for kp in frames[0].coco17]
+        cold = [InitialFitter(body).fit_person(kp, "coco17", seq.camera, up=scene.up()).params
+                for kp in frames[0].coco17]
         cold_s.append(time.perf_counter() - t)
         name = f"{cfg.motion.motion}-{cfg.motion.target or 'default'}-room{cfg.room.room}"
         for variant in variants:

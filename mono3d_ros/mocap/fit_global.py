@@ -18,8 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from mono3d_ros.body import BodyModel, BodyParams
+from mono3d_ros.body import PART_ID, PARTS, BodyModel, BodyParams
 from mono3d_ros.mocap import losses
+from mono3d_ros.mocap.depth_search import depth_ratio
 from mono3d_ros.mocap.scene import SceneMesh, local_scene
 
 
@@ -42,6 +43,10 @@ class Stage2Config:
     lr: float = 0.01
     lr_halve_every: int = 15
     local_margin_m: float = 0.5  # scene vertices farther than this from the body's box are not queried
+    depth_search: bool = True  # slide the body along its pelvis ray to meet the scene first (depth_search.py)
+    depth_range: tuple[float, float] = (0.7, 1.3)  # depth ratios searched
+    depth_body_stride: int = 8  # every n-th body vertex in the penetration part of the depth search
+    depth_lock_cost: float = 0.05  # a placement with a scene cost below this keeps its depth along the ray
 
     def weights(self) -> dict[str, float]:
         return {"2d": self.w_2d, "seen": self.w_seen, "unseen": self.w_unseen, "transl": self.w_transl,
@@ -117,7 +122,7 @@ class Stage2Result:
     energy_trace: list[float]
 
 
-def _adam(tensors, lr, steps, halve_every, energy_fn, trace: list[float]) -> None:
+def _adam(tensors, lr, steps, halve_every, energy_fn, trace: list[float], project=None) -> None:
     for x in tensors:
         x.requires_grad_(True)
     opt = torch.optim.Adam(tensors, lr=lr)
@@ -127,16 +132,47 @@ def _adam(tensors, lr, steps, halve_every, energy_fn, trace: list[float]) -> Non
         e = energy_fn()
         e.backward()
         opt.step()
+        if project is not None:
+            project()
         sched.step()
         trace.append(float(e.detach()))
     for x in tensors:
         x.requires_grad_(False)
 
 
+def depth_lock(params: BodyParams):
+    """A projection (call it after each step) that keeps ``params.transl``'s component along its current ray: the
+    scene-found depth stays, the pose and the lateral position adapt to the keypoints around it."""
+    ray = torch.nn.functional.normalize(params.transl.detach()[0], dim=0)
+    depth = float(params.transl.detach()[0] @ ray)
+
+    def project() -> None:
+        with torch.no_grad():
+            params.transl -= (params.transl @ ray - depth)[:, None] * ray
+
+    return project
+
+
 class GlobalFitter:
     def __init__(self, body: BodyModel, config: Stage2Config | None = None) -> None:
         self.body = body
         self.config = config or Stage2Config()
+        self._non_foot = [PART_ID[p] for p in PARTS if not p.endswith("_foot")]
+
+    def place(self, params: BodyParams, contacts: Contacts, scene: SceneMesh) -> tuple[BodyParams, float, float]:
+        """``params`` slid along the pelvis ray to meet the scene (:mod:`~mono3d_ros.mocap.depth_search`), the
+        scene cost there and the depth ratio.  Bodies whose only contacts are the feet are not slid: standing,
+        all their segments face the camera and the keypoints fix the depth well (within ~5 cm on the benchmark),
+        better than feet on a floor do with a fitted body whose height is a few cm off."""
+        c = self.config
+        with torch.no_grad():
+            v = self.body(params).vertices[0].numpy().astype(np.float64)
+        ids = contacts.all_ids
+        parts = self.body.part_ids[ids]
+        low, high = c.depth_range if np.isin(parts, self._non_foot).any() else (1.0, 1.0)
+        s, cost = depth_ratio(scene, params.transl[0].numpy().astype(np.float64), v[ids], parts,
+                              v[:: c.depth_body_stride], low, high)
+        return params.replace(transl=params.transl * s), cost, s
 
     def fit(self, init: BodyParams, keypoints: np.ndarray, layout: str, K: torch.Tensor, contacts: Contacts,
             scene: SceneMesh, previous: BodyParams | None = None) -> Stage2Result:
@@ -144,6 +180,11 @@ class GlobalFitter:
         params = init.detach()
         objective = SceneObjective(self.body, c, keypoints, layout, K, contacts, scene, params, previous)
         trace: list[float] = []
+        project = None
+        if c.depth_search:
+            params, cost, ratio = self.place(params, contacts, scene)
+            if ratio != 1.0 and cost <= c.depth_lock_cost:
+                project = depth_lock(params)
         jumped = previous is not None and float((params.transl - previous.transl).norm()) > c.jump_m
         if len(contacts.seen_ids) or jumped:
             def pre_energy() -> torch.Tensor:
@@ -151,12 +192,13 @@ class GlobalFitter:
                 e = c.w_seen * t["seen"] + c.w_unseen * t["unseen"] + c.w_2d * t["2d"]
                 return e + c.transl_temporal * c.w_transl * t["transl"] if "transl" in t else e
 
-            _adam([params.transl], c.transl_lr, c.transl_iters, c.transl_iters, pre_energy, trace)
+            _adam([params.transl], c.transl_lr, c.transl_iters, c.transl_iters, pre_energy, trace, project)
 
         def energy() -> torch.Tensor:
             return objective.weighted(objective.terms(params)[0])
 
-        _adam([params.transl, params.global_orient, params.body_pose], c.lr, c.iters, c.lr_halve_every, energy, trace)
+        _adam([params.transl, params.global_orient, params.body_pose], c.lr, c.iters, c.lr_halve_every, energy, trace,
+              project)
         with torch.no_grad():
             terms = {k: float(v) for k, v in objective.terms(params)[0].items()}
         return Stage2Result(params.detach(), terms, trace)

@@ -10,6 +10,12 @@ is side-on), root depth from the keypoint box area (:mod:`~mono3d_ros.mocap.root
 annealing: torso-only camera fit (orientation, translation), pose fit with a strong, then a weak pose prior,
 then a short phase that also fits the shape.  Warm start (previous frame's fit of the same person): one
 weak-prior pose phase with the shape kept (as MoCapDeform, which fits betas on the first frame only).
+Pose hypotheses (``pose_modes``): the cold start runs once from each mode of the pose prior (standing, seated)
+and, when the scene's up direction is given, once lying on the back along the 2-D torso; the warm start once
+from the previous fit, once with its legs switched to the other mode and, given ``up`` and an upright previous
+fit, once turned to lie.  Keypoints alone barely tell these apart (a seated person seen from above fits nearly as
+well standing farther away): :meth:`InitialFitter.fit_person` keeps the lowest energy, the pipeline picks among
+the plausible ones by how they meet the scene (:mod:`~mono3d_ros.mocap.depth_search`).
 """
 from __future__ import annotations
 
@@ -21,10 +27,10 @@ import numpy as np
 import roma
 import torch
 
-from mono3d_ros.body import BodyModel, BodyParams
+from mono3d_ros.body import POSE_JOINTS, BodyModel, BodyParams
 from mono3d_ros.camera import PinholeCamera
 from mono3d_ros.mocap.losses import reprojection, reprojection_error_px
-from mono3d_ros.mocap.priors import PosePrior, shape_prior
+from mono3d_ros.mocap.priors import MODES, PosePrior, shape_prior
 from mono3d_ros.mocap.projection import intrinsics
 from mono3d_ros.mocap.rootdepth import box_area, root_depth
 from msg_adapters.keypoint_layouts import layout as layout_names
@@ -45,6 +51,7 @@ class Stage1Config:
     shape_iters: int = 8  # cold start only: a shape gradient costs ~10 pose-only evaluations on anny
     warm_iters: int = 10
     side_on_px: float = 25.0  # shoulder distance below which both facing directions are tried (PROX: 25 px)
+    pose_modes: bool = True  # also try the other mode of the pose prior (standing/seated legs), keep the best
 
 
 @dataclass
@@ -98,6 +105,29 @@ def initial_orientations(kp: np.ndarray, names: tuple[str, ...], min_score: floa
     return [roma.rotmat_to_rotvec(base if side > 0 else turned)]
 
 
+def lying_orientation(kp: np.ndarray, names: tuple[str, ...], up: np.ndarray, camera: PinholeCamera,
+                      pelvis: np.ndarray, min_score: float) -> torch.Tensor | None:
+    """Axis-angle of a body lying on its back (front = ``up``) with its hips -> shoulders axis horizontal and
+    along the 2-D torso: the mid-shoulder ray is cut with the horizontal plane through ``pelvis``."""
+    idx = {n: names.index(n) for n in TORSO}
+    sh = [kp[idx[n], :2] for n in ("left_shoulder", "right_shoulder") if kp[idx[n], 2] >= min_score]
+    if not sh:
+        return None
+    u, v = np.mean(sh, 0)
+    ray = np.array([(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, 1.0])
+    up = up / np.linalg.norm(up)
+    denom = float(ray @ up)
+    if abs(denom) < 1e-6:
+        return None
+    axis = (float(pelvis @ up) / denom) * ray - pelvis
+    axis -= (axis @ up) * up
+    if np.linalg.norm(axis) < 1e-6:
+        return None
+    y = axis / np.linalg.norm(axis)
+    R = np.column_stack([np.cross(y, up), y, up])  # canonical x (left) = y x z, y (head), z (front) = up
+    return roma.rotmat_to_rotvec(torch.as_tensor(R, dtype=torch.float32))
+
+
 def initial_translation(body: BodyModel, params: BodyParams, kp: np.ndarray, layout: str, camera: PinholeCamera,
                         min_score: float) -> torch.Tensor:
     """Pelvis position: depth from the box area of the confident keypoints, x/y through the 2-D mid-hip."""
@@ -123,6 +153,7 @@ class InitialFitter:
         self.body = body
         self.config = config or Stage1Config()
         self.prior = PosePrior(body)
+        self.leg_ids = [POSE_JOINTS.index(j) for j in ("left_hip", "right_hip", "left_knee", "right_knee")]
 
     def energy(self, params: BodyParams, target: torch.Tensor, K: torch.Tensor, layout: str, pose_weight: float,
                keypoint_mask: torch.Tensor | None = None) -> torch.Tensor:
@@ -134,31 +165,81 @@ class InitialFitter:
         return (e + c.shape_weight * shape_prior(params.betas)).sum()
 
     def fit_person(self, keypoints: np.ndarray, layout: str, camera: PinholeCamera,
-                   init: BodyParams | None = None) -> PersonFit:
-        """keypoints (J, 3) u, v, score in ``layout``; ``init``: the previous frame's fit (warm start)."""
+                   init: BodyParams | None = None, up: np.ndarray | None = None) -> PersonFit:
+        """keypoints (J, 3) u, v, score in ``layout``; ``init``: the previous frame's fit (warm start); ``up``:
+        the scene's up direction in the camera frame (adds a lying hypothesis).  The lowest-energy hypothesis."""
+        return self.fit_hypotheses(keypoints, layout, camera, init, up)[0]
+
+    def fit_hypotheses(self, keypoints: np.ndarray, layout: str, camera: PinholeCamera,
+                       init: BodyParams | None = None, up: np.ndarray | None = None) -> list[PersonFit]:
+        """Every fitted hypothesis (see the module docstring), lowest stage-1 energy first."""
         c, start = self.config, time.perf_counter()
         K = intrinsics(camera)
         target = torch.as_tensor(keypoints, dtype=torch.float32)
         names = layout_names(layout)
+        fits = []
         if init is not None:
-            params = init.detach()
-            loss = self._phase(params, target, K, layout, c.pose_weights[1], c.warm_iters, "pose")
+            for hyp in self._warm_hypotheses(init.detach(), keypoints, names, camera, up):
+                fits.append((hyp, self._phase(hyp, target, K, layout, c.pose_weights[1], c.warm_iters, "pose")))
         else:
-            params = self._cold_start(keypoints, target, K, layout, camera, names)
-            self._phase(params, target, K, layout, c.pose_weights[0], c.strong_iters, "pose")
-            loss = self._phase(params, target, K, layout, c.pose_weights[1], c.weak_iters, "pose")
-            if c.shape_iters:
-                loss = self._phase(params, target, K, layout, c.pose_weights[1], c.shape_iters, "shape")
-        params = params.detach()
-        with torch.no_grad():
-            err = reprojection_error_px(self.body(params).keypoints(layout), target, K, c.min_score)
-        return PersonFit(params, float(err[0]), loss, time.perf_counter() - start)
+            for mode, lying in self._cold_hypotheses(up):
+                hyp = self._cold_start(keypoints, target, K, layout, camera, names, mode, up if lying else None)
+                self._phase(hyp, target, K, layout, c.pose_weights[0], c.strong_iters, "pose")
+                loss = self._phase(hyp, target, K, layout, c.pose_weights[1], c.weak_iters, "pose")
+                if c.shape_iters:
+                    loss = self._phase(hyp, target, K, layout, c.pose_weights[1], c.shape_iters, "shape")
+                fits.append((hyp, loss))
+        out = []
+        for params, loss in sorted(fits, key=lambda f: f[1]):
+            params = params.detach()
+            with torch.no_grad():
+                err = reprojection_error_px(self.body(params).keypoints(layout), target, K, c.min_score)
+            out.append(PersonFit(params, float(err[0]), loss, time.perf_counter() - start))
+        return out
 
-    def _cold_start(self, keypoints, target, K, layout, camera, names) -> BodyParams:
+    def _cold_hypotheses(self, up: np.ndarray | None) -> list[tuple[str, bool]]:
+        """(pose mode, lying) of the cold starts."""
+        if not self.config.pose_modes:
+            return [("standing", False)]
+        return [(m, False) for m in MODES] + ([("standing", True)] if up is not None else [])
+
+    def _warm_hypotheses(self, params: BodyParams, keypoints: np.ndarray, names, camera: PinholeCamera,
+                         up: np.ndarray | None) -> list[BodyParams]:
+        """``params`` and, with ``pose_modes``, a copy whose hips and knees are at the other prior mode's mean
+        (a warm start cannot cross the energy ridge between standing and seated legs by itself) and, given ``up``
+        and an upright ``params``, a copy turned to lie on its back along the 2-D torso."""
+        if not self.config.pose_modes:
+            return [params]
+        with torch.no_grad():
+            mode = int(self.prior.mode_energies(params.body_pose)[0].argmin())
+        other = params.detach()
+        other.body_pose[0, self.leg_ids] = self.prior.means[1 - mode][self.leg_ids]
+        hyps = [params, other]
+        if up is not None:
+            R = roma.rotvec_to_rotmat(params.global_orient[0]).numpy()
+            if abs(float(R[:, 1] @ up)) > math.cos(math.radians(45.0)):  # upright: body axis near the up axis
+                lying = lying_orientation(keypoints, names, np.asarray(up, np.float64), camera,
+                                          params.transl[0].numpy().astype(np.float64), self.config.min_score)
+                if lying is not None:
+                    turned = params.detach()
+                    turned.global_orient = lying[None].to(turned.global_orient.dtype)
+                    hyps.append(turned)
+        return hyps
+
+    def _cold_start(self, keypoints, target, K, layout, camera, names, mode: str = "standing",
+                    lying_up: np.ndarray | None = None) -> BodyParams:
         c = self.config
         best, best_loss = None, math.inf
-        for orient in initial_orientations(keypoints, names, c.min_score, c.side_on_px):
+        orients = initial_orientations(keypoints, names, c.min_score, c.side_on_px)
+        if lying_up is not None:
             params = self.body.zero_params()
+            params.global_orient = orients[0][None].clone()
+            pelvis = initial_translation(self.body, params, keypoints, layout, camera, c.min_score)[0].numpy()
+            lying = lying_orientation(keypoints, names, lying_up, camera, pelvis.astype(np.float64), c.min_score)
+            orients = [lying] if lying is not None else orients
+        for orient in orients:
+            params = self.body.zero_params()
+            params.body_pose = self.prior.mode_pose(mode)[None].clone()
             params.global_orient = orient[None].clone()
             params.transl = initial_translation(self.body, params, keypoints, layout, camera, c.min_score)
             loss = self._phase(params, target, K, layout, c.pose_weights[0], c.torso_iters, "torso")

@@ -36,6 +36,9 @@ class PipelineConfig:
     dbscan_eps_m: float = 0.5
     dbscan_min_samples: int = 2
     min_hits: int = 10
+    scene_hypotheses: bool = True  # stages >= 2: pick the stage-1 hypothesis that meets the scene best
+    hypothesis_band: float = 1.5  # ... among those with a stage-1 energy within this factor of the lowest
+    shift_cost: float = 1.0  # scene cost per unit of depth ratio a hypothesis must be slid by to meet the scene
     stage1: Stage1Config = field(default_factory=Stage1Config)
     stage2: Stage2Config = field(default_factory=Stage2Config)
     stage3: Stage3Config = field(default_factory=Stage3Config)
@@ -98,6 +101,27 @@ class MoCapPipeline:
         unseen = np.setdiff1d(ids, hits.vertex_ids)
         return Contacts(hits.vertex_ids, hits.points, unseen)
 
+    def _select(self, hyps: list, mask: np.ndarray | None, up: np.ndarray, scene: SceneMesh
+                ) -> tuple[BodyParams, Contacts]:
+        """The stage-1 hypothesis (and its contacts) with the lowest scene cost at its best depth, plus
+        ``shift_cost`` times the depth change that needed, among those with a stage-1 energy within
+        ``hypothesis_band`` of the lowest (the first only, without ``scene_hypotheses``)."""
+        c = self.config
+        if not c.scene_hypotheses:
+            hyps = hyps[:1]
+        best = None
+        for h in hyps:
+            if h.loss > c.hypothesis_band * hyps[0].loss:
+                continue
+            contacts = self._contacts(h.params, mask, up)
+            cost = 0.0
+            if len(hyps) > 1:
+                _, cost, ratio = self.stage2.place(h.params, contacts, scene)
+                cost += c.shift_cost * abs(ratio - 1.0)
+            if best is None or cost < best[0]:
+                best = (cost, h.params, contacts)
+        return best[1], best[2]
+
     def process(self, keypoints: np.ndarray, mask: np.ndarray | None = None) -> FrameResult:
         """keypoints (P, J, 3) u, v, score in the configured layout; mask (H, W) person pixels > 0 (or None)."""
         c = self.config
@@ -107,14 +131,15 @@ class MoCapPipeline:
         for p, kp in enumerate(np.asarray(keypoints, dtype=np.float64)):
             prev = self.previous.get(p)
             t = time.perf_counter()
-            fit = self.stage1.fit_person(kp, c.layout, self.camera, self.warm.pop(p, prev))
+            hyps = self.stage1.fit_hypotheses(kp, c.layout, self.camera, self.warm.pop(p, prev), up)
             seconds["stage1"] += time.perf_counter() - t
-            stages = {"stage1": fit.params}
-            params, contacts = fit.params, None
+            params, contacts = hyps[0].params, None
             if c.stages >= 2:
                 t = time.perf_counter()
-                contacts = self._contacts(params, mask, up)
+                params, contacts = self._select(hyps, mask, up, scene)
                 seconds["contacts"] += time.perf_counter() - t
+            stages = {"stage1": params}  # the hypothesis chosen (by the scene from stage 2 on)
+            if c.stages >= 2:
                 t = time.perf_counter()
                 params = self.stage2.fit(params, kp, c.layout, self.K, contacts, scene, prev).params
                 seconds["stage2"] += time.perf_counter() - t

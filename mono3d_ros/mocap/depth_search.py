@@ -1,0 +1,64 @@
+"""Scene-constrained root depth: slide the body along its pelvis ray to where its contacts meet the scene.
+
+Keypoints fix a body's image but only weakly its depth: a seated person seen from above fits the keypoints
+almost as well 0.3-1 m farther with a less bent pose, and stage 1 drifts there.  The scene removes the
+ambiguity (the point of MoCapDeform).  The robust contact terms of stage 2 (Geman-McClure, rho 5 cm) saturate
+beyond ~10 cm and cannot pull a body across such errors, so before stage 2 the body is moved by
+``(s - 1) transl`` (its pelvis stays on its ray, so the image barely changes) with ``s`` minimising
+
+    E(s) = mean over contact parts of rho(max(g - touch_m, 0) + max(-g - sink_m, 0)) + w_pen * (fraction of body points
+           behind a rigid surface)
+
+on a coarse grid, then a fine grid around the best coarse ratio.  ``g_part`` is a low percentile of the signed
+point-to-plane distances ``(v - s_n) . n`` of the part's contact vertices at their nearest scene vertex: a part
+touches when its lowest points come within ``touch_m`` of the surface (the simulator's feet rest 2.9 cm above
+its floor, and a body model's sole is no shoe) or sink into it by at most ``sink_m`` (floors and walls are tessellated at 25 cm, so plain vertex
+distances would mislead).  Sinking into deformable furniture is what stage 3 models, so only rigid surfaces
+(structure, tables, shelves) count as penetration; ``rho`` is the unscaled Geman-McClure.  E at the best ratio
+also scores pose hypotheses against the scene (:class:`mono3d_ros.mocap.pipeline.MoCapPipeline`).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from mono3d_ros.mocap.scene import SceneMesh
+
+
+def plane_distance(points: np.ndarray, scene: SceneMesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Signed point-to-plane distance (N,) at the nearest scene vertex (negative = behind), the vertex distance and
+    the vertex ids."""
+    dist, idx = scene.tree.query(points)
+    return np.einsum("ij,ij->i", points - scene.vertices[idx], scene.normals[idx]), dist, idx
+
+
+def scene_cost(scene: SceneMesh, shifts: np.ndarray, contacts: np.ndarray, parts: np.ndarray, body: np.ndarray,
+               rho: float = 0.05, w_pen: float = 1.0, depth_m: float = 0.3, percentile: float = 1.0,
+               sink_m: float = 0.12, touch_m: float = 0.03) -> np.ndarray:
+    """E (S,) of the contacts (N, 3) with part ids ``parts`` (N,) and body points (M, 3) moved by ``shifts`` (S, 3)."""
+    S = len(shifts)
+    contact = np.zeros(S)
+    if len(contacts):
+        d = plane_distance((contacts[None] + shifts[:, None]).reshape(-1, 3), scene)[0].reshape(S, -1)
+        gaps = np.stack([np.percentile(d[:, parts == p], percentile, axis=1) for p in np.unique(parts)], 1)
+        gaps = np.maximum(gaps - touch_m, 0.0) + np.maximum(-gaps - sink_m, 0.0)
+        contact = (gaps**2 / (gaps**2 + rho**2)).mean(1)
+    b, near, idx = plane_distance((body[None] + shifts[:, None]).reshape(-1, 3), scene)
+    inside = (b < 0) & (near < depth_m) & ~scene.is_deformable[idx]
+    return contact + w_pen * inside.reshape(S, -1).mean(1)
+
+
+def depth_ratio(scene: SceneMesh, pelvis: np.ndarray, contacts: np.ndarray, parts: np.ndarray, body: np.ndarray,
+                low: float = 0.7, high: float = 1.3, coarse: float = 0.05, fine: float = 0.005, stay: float = 0.05,
+                **cost) -> tuple[float, float]:
+    """(best ratio s in [low, high], E(s)); without contacts (1, E(1)).  ``stay`` |s - 1| is added when choosing:
+    E is flat where every part is within its contact band, and the keypoint fit's depth is then the best guess."""
+    pelvis = np.asarray(pelvis, np.float64)
+    if len(contacts) == 0:
+        return 1.0, float(scene_cost(scene, np.zeros((1, 3)), contacts, parts, body, **cost)[0])
+    ratios = np.arange(low, high + 1e-9, coarse)
+    e = scene_cost(scene, (ratios[:, None] - 1.0) * pelvis, contacts, parts, body, **cost)
+    best = ratios[int(np.argmin(e + stay * np.abs(ratios - 1.0)))]
+    ratios = np.unique(np.clip(np.arange(best - coarse, best + coarse + 1e-9, fine), low, high))
+    e = scene_cost(scene, (ratios[:, None] - 1.0) * pelvis, contacts, parts, body, **cost)
+    i = int(np.argmin(e + stay * np.abs(ratios - 1.0)))
+    return float(ratios[i]), float(e[i])
