@@ -159,18 +159,20 @@ def test_real_kitti_clips_bag_through_the_node(bag_factory, run_mono3d, listener
     # 10 Hz inside a clip, then a 1.5 s jump to the next clip (the node resets its frame pair there)
     stamps = [START + k * 1_500_000_000 + i * PERIOD for k, c in enumerate(clips) for i in range(len(c.frames))]
     bag = write_camera_bag(bag_factory, "kitti", images, cameras, stamps)
-    # Without scale alignment: the 1088 x 192 crops aligned to the lite model's source focal would be below the
-    # network's minimum input height (see test_depth_real_kitti.py)
+    # the node's defaults, scale alignment included (these short crops are padded above to the source's window)
     node, depth, _ = run_node_on(bag, stamps, listener, start_node, run_mono3d, 0.3, f"camera_height:={KITTI_HEIGHT_M}",
-                                 "scale_alignment:=false", "diagnostics_period_s:=0.3")
+                                 "diagnostics_period_s:=0.3")
     by_stamp = dict(zip(stamps, cameras))
     ratios = []
     for m in depth:
         d = image_to_numpy(m)
-        assert (m.encoding, d.shape) == ("32FC1", (192, 1088)) and np.isfinite(d).all() and (d > 0).all()
+        valid = np.isfinite(d)
+        assert (m.encoding, d.shape) == ("32FC1", (192, 1088)) and valid.mean() > 0.8 and (d[valid] > 0).all()
         cam = by_stamp[stamp_to_ns(m.header.stamp)]
         rows = np.arange(192 - 30, 192 - 5)[:, None]  # road just ahead: Z = fy h / (v - cy) on a flat road
-        ratios.append(float(np.median(d[192 - 30:192 - 5, 444:644] / (cam.fy * KITTI_HEIGHT_M / (rows - cam.cy)))))
+        road = d[192 - 30:192 - 5, 444:644] / (cam.fy * KITTI_HEIGHT_M / (rows - cam.cy))
+        ratios.append(float(np.nanmedian(road)))
+    print(f"kitti clips through the node: {len(depth)}/{len(stamps)} frames, road/flat-road depth {ratios}")
     assert all(0.5 < r < 2.0 for r in ratios), ratios  # metric: within a factor 2 of the flat-road depth
     diag = listener.diagnostics("depth_tta_node")
     assert int(diag["frames_adapted"]) == len(depth) and float(diag["loss_sup"]) > 0, diag
