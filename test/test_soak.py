@@ -1,6 +1,10 @@
 """Shortened `mono3d bench soak`: the three node processes fed at 30 Hz for 30 s, same checks as the full
 benchmark with looser bounds.  Fast stand-in algorithms (a 4 Hz depth one, so stale frames are dropped)
-keep it short; the full 30-minute run with the real algorithms is in docs/reliability.md."""
+keep it short; the full 30-minute run with the real algorithms is in docs/reliability.md.
+
+Latency floor 500 ms: the stand-ins need about 1 ms per frame, so their latency is scheduling on a loaded
+machine (33 ms in the first and 302 ms in the last window were seen at load 20); a FIFO backlog behind the
+0.25 s depth stand-in at 30 Hz would instead add about 0.2 s per frame, some 25 s by the end."""
 from __future__ import annotations
 
 import json
@@ -21,11 +25,13 @@ def test_short_soak_keeps_memory_latency_and_queues_bounded(tmp_path, run_mono3d
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(TEST_DIR), os.environ.get("PYTHONPATH", "")]))
     result = run_mono3d(
         "bench", "soak", "--duration", "30", "--warmup", "3", "--window", "10", "--sample-period", "2",
-        "--latency-factor", "3", "--ready-timeout", "90", "--drain-timeout", "20", "--out", tmp_path,
+        "--latency-factor", "3", "--latency-floor", "500", "--ready-timeout", "90", "--drain-timeout", "20", "--out", tmp_path,
         "--json", tmp_path / "soak.json", "--set",
         "depth_tta_node.algorithm=test_nodes_plugins:slow_constant_depth",
         "occupancy_node.algorithm=test_nodes_badinput_plugins:tiny_occupancy",
-        "mocap_node.algorithm=test_nodes_badinput_plugins:keypoint_bodies", timeout=170)
+        "mocap_node.algorithm=test_nodes_badinput_plugins:keypoint_bodies",
+        "mocap_node.scene_mesh=unused_by_the_stand_in.ply",  # skips exporting the bag's mesh (imports torch)
+        timeout=170)
     report = json.loads((tmp_path / "soak.json").read_text())
     assert result.returncode == 0 and report["passed"], result.stdout + result.stderr
     for node in ("depth_tta_node", "occupancy_node", "mocap_node"):
