@@ -197,10 +197,12 @@ def test_poisoned_frames_leave_depth_sane_and_it_recovers(shifted_drive) -> None
         assert crop.size > 0.8 * d.size and crop.min() >= 0.1 and crop.max() <= 80.0  # finite metres, in range
     before, after = out[:6], out[12:]
     ref = np.nanmedian(np.concatenate([b.ravel() for b in before]))
-    for d in out[6:12]:  # seen: black 0.3x (a "wall" at ~4 m), noise ~1.1x the good frames' median depth
+    for d in out[6:12]:  # seen: black 0.29x (a near "wall"), noise 1.2-1.4x the good frames' median depth
         assert 0.2 < np.nanmedian(d) / ref < 5.0
     abs_rel = [[evaluate_depth(d, gt)["abs_rel"] for d, (_, gt) in zip(run, good)] for run in (before, after)]
-    # seen: 0.26-0.30 before and 0.27-0.30 after; a poisoned model would not be back within a few frames
+    print(f"poison: median depth ratio {[round(float(np.nanmedian(d) / ref), 2) for d in out[6:12]]}, absRel before "
+          f"{np.round(abs_rel[0], 3).tolist()} after {np.round(abs_rel[1], 3).tolist()}, rollbacks {tta.rollbacks}")
+    # seen: 0.18-0.21 before and after (no rollback needed); a poisoned model would not be back so soon
     assert np.mean(abs_rel[1]) < np.mean(abs_rel[0]) + 0.03, abs_rel
     change = [np.nanmedian(np.abs(a - b) / b) for a, b in zip(after, before)]
     assert max(change) < 0.15, change
