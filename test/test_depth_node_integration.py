@@ -125,7 +125,8 @@ def test_shifted_drive_through_the_node_adapts_saves_and_resumes(tmp_path, shift
         assert (valid == np.outer(valid.any(1), valid.any(0))).all() and valid.mean() > 0.5
         assert (d[valid] > 0).all() and d[valid].max() <= 80.0
         metrics = evaluate_depth(d, gt_by_stamp[stamp_to_ns(m.header.stamp)])
-        assert metrics["abs_rel"] < 0.5, metrics  # seen ~0.27 (metric, no median scaling)
+        print(f"shifted drive through the node: frame {stamp_to_ns(m.header.stamp)}, absRel {metrics['abs_rel']:.3f}")
+        assert metrics["abs_rel"] < 0.5, metrics  # metric, no median scaling
     assert [stamp_to_ns(i.header.stamp) for i in infos] == [stamp_to_ns(m.header.stamp) for m in depth]
     assert all((i.width, i.height) == (m.width, m.height) for i, m in zip(infos, depth))
     diag = listener.diagnostics("depth_tta_node")
