@@ -10,6 +10,9 @@ All variants of a sequence share the first frame's cold stage-1 fit (it is deter
 Writes one PNG per sequence (``--png-dir``): the image with the projected full-pipeline body, and a side view of
 the body and the deformed scene near it.
 
+Speed only: ``--variants full --frames 4`` (seconds are medians of the warm frames; the machine's load average
+is printed and stored next to them).
+
 Sequences: ``--sequences motion[:target][@room],...`` (default three different rooms: sitting into a sofa,
 lying on a bed, sitting into a beanbag); every field of the simulator's configuration is an option
 ``--<group>-<field>`` as in ``mono3d sim indoor``, applied to all sequences.
@@ -18,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import statistics
 import time
 from pathlib import Path
@@ -149,6 +153,7 @@ def run(args: argparse.Namespace) -> int:
     from mono3d_ros.sim.indoor_sequence import generate
 
     body = load_body_model()
+    load_start = os.getloadavg()[0]
     per_variant: dict[str, list[dict[str, float]]] = {v: [] for v in variants}
     per_sequence: list[dict[str, object]] = []
     seconds: dict[str, dict[str, list[float]]] = {v: {} for v in variants}
@@ -182,7 +187,10 @@ def run(args: argparse.Namespace) -> int:
                                  "noncol_pct": 100 * float(np.mean([f["noncol"] for f in mine]))})
         print(f"sequence {name}: {len(frames)} frames done")
     rows, flat = [], {"frames_per_sequence": args.frames, "sequences": len(configs),
-                      "cold_stage1_s_median": statistics.median(cold_s)}
+                      "cold_stage1_s_median": statistics.median(cold_s), "load_avg_1m_start": load_start,
+                      "load_avg_1m_end": os.getloadavg()[0], "torch_threads": args.threads}
+    print(f"machine load (1-min average) {load_start:.2f} at the start, {flat['load_avg_1m_end']:.2f} at the end; "
+          f"{os.cpu_count()} CPUs; timings below are under that load")
     for variant in variants:
         m = {key: float(np.mean([f[key] for f in per_variant[variant]])) for key in per_variant[variant][0]}
         sec = {stage: statistics.median(v) for stage, v in seconds[variant].items()}
