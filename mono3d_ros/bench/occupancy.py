@@ -26,7 +26,7 @@ import torch
 from mono3d_ros.bench.report import add_json_argument, emit, format_table
 from mono3d_ros.camera import PinholeCamera
 from mono3d_ros.errors import UserError
-from mono3d_ros.labels import SSC_CLASSES, SSC_ID, colorize
+from mono3d_ros.labels import SSC_ID, SSC_INVALID, colorize
 
 SKIP_FIELDS = {"name", "seed"}
 
@@ -90,7 +90,7 @@ def _picture(path: Path, title: str, rgb: np.ndarray, pred: np.ndarray, gt: np.n
     fig, ax = plt.subplots(2, 3, figsize=(13, 7), gridspec_kw={"height_ratios": [3, 1]})
     ax[0, 0].imshow(rgb), ax[0, 0].set_title("input")
     ax[0, 1].imshow(bev(pred)), ax[0, 1].set_title(f"{title}: bird's-eye")
-    ax[0, 2].imshow(bev(gt)), ax[0, 2].set_title("ground truth: bird's-eye")
+    ax[0, 2].imshow(bev(gt)), ax[0, 2].set_title("ground truth in the FOV: bird's-eye")
     ax[1, 1].imshow(side(pred), aspect="auto"), ax[1, 1].set_title("side view (x right, z up)")
     ax[1, 2].imshow(side(gt), aspect="auto"), ax[1, 2].set_title("ground truth: side view")
     ax[1, 0].axis("off")
@@ -186,7 +186,8 @@ def run(args: argparse.Namespace) -> int:
                 flat[f"{name}.{k}"] = v
         flat[f"{name}.times_ms"] = " ".join(f"{t:.0f}" for t in sp["times_ms"])
         if args.png_dir is not None and first.voxels is not None:
-            _picture(args.png_dir / f"occupancy_{name}.png", name, first.rgb[0], sp["result"].labels, first.voxels)
+            truth = np.where(first.fov & (first.voxels != SSC_INVALID), first.voxels, 0)  # what is scored
+            _picture(args.png_dir / f"occupancy_{name}.png", name, first.rgb[0], sp["result"].labels, truth)
         if args.speed_only:
             continue
         scorer = external or segmenter
