@@ -7,7 +7,8 @@ bag's scan mesh, as in ``mono3d demo``), looped at ``--rate`` with fresh stamps 
 measured period of ``--duration`` seconds starts.  Per node it reports, and checks against these bars:
 
 - resident memory (``/proc/<pid>/status`` VmRSS) at the start and the end of the measured period: growth
-  below ``--memory-bar`` MB (issue 7: 50 MB);
+  below ``--memory-bar`` MB (issue 7: 50 MB); also the median of the samples (every ``--sample-period``)
+  in the first and last window, for nodes whose memory swings with each frame (not a bar);
 - end-to-end latency (output arrival - input stamp) of every output, p50/p95/max over the period and p95
   over its first and last ``--window`` seconds (at least 5 outputs each): the last p95 at most
   ``--latency-factor`` x the first (a first p95 below ``--latency-floor``, 100 ms, counts as 100 ms: for a
@@ -161,7 +162,7 @@ class Measured:
     t1: float
     ready_s: float
     latency: dict[str, list[tuple[float, float]]]
-    rss: dict[str, list[float]]
+    rss: dict[str, list[tuple[float, float]]]  # (time, MB) samples
     counters_start: dict[str, dict[str, int]]
     counters_end: dict[str, dict[str, int]]
     sent: dict[str, int]
@@ -220,13 +221,13 @@ def measure(args: argparse.Namespace, groups: list[tuple[Path, list[NodeSpec]]])
         ready_s = time.monotonic() - started
         spin(args.warmup)
         pids = {name: proc.pid for name, proc in nodes.procs.items()}
-        rss = {name: [rss_mb(pid)] for name, pid in pids.items()}
+        rss = {name: [(time.monotonic(), rss_mb(pid))] for name, pid in pids.items()}
         loads: list[float] = []
 
         def sample() -> None:
             loads.append(os.getloadavg()[0])
             for name, pid in pids.items():
-                rss[name].append(rss_mb(pid))
+                rss[name].append((time.monotonic(), rss_mb(pid)))
 
         counters_start, sent0 = {s.name: probe.counters(s.name) for s in specs}, [f.sent for f in feeds]
         t0 = time.monotonic()
@@ -255,9 +256,11 @@ def node_result(args: argparse.Namespace, spec: NodeSpec,
     first_p95, last_p95 = window_p95_ms(m.latency[name], m.t0, m.t1, args.window)
     delta = {k: v - m.counters_start[name].get(k, 0) for k, v in m.counters_end[name].items()}
     skipped = {k.removeprefix("skipped_"): v for k, v in sorted(delta.items()) if k.startswith("skipped_") and v}
-    rss = m.rss[name]
+    rss = [mb for _, mb in m.rss[name]]
     row = {
         "rss_mb_start": rss[0], "rss_mb_end": rss[-1], "rss_mb_max": max(rss), "rss_growth_mb": rss[-1] - rss[0],
+        "rss_mb_median_first": float(np.median([mb for t, mb in m.rss[name] if t <= m.t0 + args.window])),
+        "rss_mb_median_last": float(np.median([mb for t, mb in m.rss[name] if t >= m.t1 - args.window])),
         "outputs": len(lat), "output_rate_hz": len(lat) / (m.t1 - m.t0),
         "latency_ms_p50": percentile_ms(lat, 50), "latency_ms_p95": percentile_ms(lat, 95),
         "latency_ms_max": max(lat) * 1000.0 if lat else float("nan"),
