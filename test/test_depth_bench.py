@@ -52,7 +52,11 @@ def test_bench_depth_runs_and_reports(weights, tmp_path, capsys):
 
 
 def test_bench_depth_speed_only(weights, tmp_path, capsys):
-    assert bench.run(args_for(weights, tmp_path, "--parts", "speed")) == 0
+    cache = tmp_path / "cache"
+    assert bench.run(args_for(weights, tmp_path, "--parts", "speed", "--cache", str(cache))) == 0
+    assert len(list(cache.glob("*.pkl"))) == 1
+    domain = bench.render("source,width=128,height=96", 3, cache)             # the cached frames come back
+    assert len(domain.frames) == 3 and domain.frames[0][0].shape == (96, 128, 3)
     out = capsys.readouterr().out
     assert "adapt+predict" in out and "load average" in out and "abs_rel" not in out
     flat = json.loads((tmp_path / "d.json").read_text())

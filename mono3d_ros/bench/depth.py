@@ -3,18 +3,22 @@
 For every ``--domain`` (a simulator preset plus overrides) it renders ``--frames`` consecutive frames with
 dense ground-truth depth, then runs each ablation row as one :class:`~mono3d_ros.depth.tta.DepthTTA`
 configuration from the source weights and reports absRel, sqRel, RMSE, RMSE log, delta1-3 without median
-scaling (and absRel/delta1 with it).  Then a continual run of the full method over all shifted domains in
+scaling (and absRel/RMSE/delta1 with it).  Then a continual run of the full method over all shifted domains in
 sequence and back on a source-domain drive (forgetting check, accumulated-RMSE plot as thesis fig. 6.6), and
-the speed of adapt+predict against plain inference on the source-domain frames.
+the speed of adapt+predict against plain inference on the source-domain frames, with the load average.
+``--parts`` picks any of the three (``speed`` alone renders only the frames it times); ``--cache`` lets
+parallel chunks share rendered frames.
 
 Ground truth: the simulator's dense z-depth (sky = NaN) within 1e-3..80 m, compared at the image resolution
-where the node publishes (pixels outside the scale-alignment crop have no prediction; ``coverage`` says how
+where the node publishes (pixels outside the scale-alignment window have no prediction; ``coverage`` says how
 many GT pixels were predicted).
 """
 from __future__ import annotations
 
 import argparse
+import hashlib
 import os
+import pickle
 import time
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
@@ -71,6 +75,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--parts", default=",".join(PARTS),
                         help=f"comma-separated parts to run ({', '.join(PARTS)}); 'speed' alone renders only "
                              "--speed-frames source frames (quick re-run on a quiet machine)")
+    parser.add_argument("--cache", type=Path, default=None,
+                        help="keep rendered domains in this folder and reuse them (parallel chunks, re-runs)")
     parser.add_argument("--plot", type=Path, default=Path("out/bench_depth_accumulated_rmse.png"))
     parser.add_argument("--out", type=Path, default=Path("out/bench_depth.txt"),
                         help="write the printed table, checks and speed line to this text file too")
@@ -105,16 +111,31 @@ def parse_domain(spec: str):
     return make_preset(name, **overrides)
 
 
-def render(spec: str, frames: int) -> Domain:
+def render(spec: str, frames: int, cache: Path | None = None) -> Domain:
+    """The domain's first ``frames`` frames; with ``cache``, kept there as a pickle keyed by spec and count
+    (delete the folder when the simulator changes)."""
     from mono3d_ros.sim.driving import DriveSimulator
 
+    path = None
+    if cache is not None:
+        path = cache / f"{hashlib.sha1(f'{spec}|{frames}'.encode()).hexdigest()[:16]}.pkl"
+        if path.exists():
+            with path.open("rb") as f:
+                return pickle.load(f)
     preset = parse_domain(spec)
     sim = DriveSimulator(preset, frames, camera_names=("camera",), lidar=False)
     out = []
     for f in sim:
         cf = f.cameras["camera"]
         out.append((cf.rgb, cf.depth, f.stamp_ns))
-    return Domain(spec, preset.camera(), preset.camera_height, out)
+    domain = Domain(spec, preset.camera(), preset.camera_height, out)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        with tmp.open("wb") as f:
+            pickle.dump(domain, f)
+        tmp.rename(path)
+    return domain
 
 
 def run_domain(tta: DepthTTA, domain: Domain, curve: list[float] | None = None) -> tuple[MetricMean, MetricMean]:
@@ -243,10 +264,12 @@ def run(args: argparse.Namespace) -> int:
                      update_bn_stats=args.bn_update)
     specs = args.domain or list(DEFAULT_DOMAINS)
     shifted = parts & {"ablation", "continual"}
-    print(f"rendering {len(specs) if shifted else 0} shifted domains + source, "
-          f"{args.frames if shifted else args.speed_frames} frames each", flush=True)
-    domains = [render(s, args.frames) for s in specs] if shifted else []
-    source = render(args.source_domain, args.frames if "continual" in parts else args.speed_frames)
+    print(f"rendering {len(specs) if shifted else 0} shifted domains"
+          f"{' + source' if parts & {'continual', 'speed'} else ''}", flush=True)
+    domains = [render(s, args.frames, args.cache) for s in specs] if shifted else []
+    source = None
+    if parts & {"continual", "speed"}:
+        source = render(args.source_domain, args.frames if "continual" in parts else args.speed_frames, args.cache)
 
     table, checks, flat, lines = [], [], {}, []
     if "ablation" in parts:
