@@ -46,7 +46,7 @@ class Stage2Config:
     depth_search: bool = True  # slide the body along its pelvis ray to meet the scene first (depth_search.py)
     depth_range: tuple[float, float] = (0.7, 1.3)  # depth ratios searched
     depth_body_stride: int = 8  # every n-th body vertex in the penetration part of the depth search
-    depth_lock_cost: float = 0.05  # a placement with a scene cost below this keeps its depth along the ray
+    depth_step_m: float = 0.2  # largest pelvis distance change from the previous frame the depth search allows
 
     def weights(self) -> dict[str, float]:
         return {"2d": self.w_2d, "seen": self.w_seen, "unseen": self.w_unseen, "transl": self.w_transl,
@@ -159,17 +159,26 @@ class GlobalFitter:
         self.config = config or Stage2Config()
         self._non_foot = [PART_ID[p] for p in PARTS if not p.endswith("_foot")]
 
-    def place(self, params: BodyParams, contacts: Contacts, scene: SceneMesh) -> tuple[BodyParams, float, float]:
+    def place(self, params: BodyParams, contacts: Contacts, scene: SceneMesh, previous: BodyParams | None = None
+              ) -> tuple[BodyParams, float, float]:
         """``params`` slid along the pelvis ray to meet the scene (:mod:`~mono3d_ros.mocap.depth_search`), the
         scene cost there and the depth ratio.  Bodies whose only contacts are the feet are not slid: standing,
         all their segments face the camera and the keypoints fix the depth well (within ~5 cm on the benchmark),
-        better than feet on a floor do with a fitted body whose height is a few cm off."""
+        better than feet on a floor do with a fitted body whose height is a few cm off.  With the ``previous``
+        frame's fit, the pelvis distance may change by at most ``depth_step_m`` (a person moves little between
+        frames; the contact prior can claim a seat contact before the body reaches the seat)."""
         c = self.config
         with torch.no_grad():
             v = self.body(params).vertices[0].numpy().astype(np.float64)
         ids = contacts.all_ids
         parts = self.body.part_ids[ids]
         low, high = c.depth_range if np.isin(parts, self._non_foot).any() else (1.0, 1.0)
+        if previous is not None and high > low:
+            now, before = float(params.transl[0].norm()), float(previous.transl[0].norm())
+            band = ((before - c.depth_step_m) / now, (before + c.depth_step_m) / now)
+            low, high = max(low, band[0]), min(high, band[1])
+            if low > high:  # the band lies outside the searched range: its nearer end
+                low = high = c.depth_range[1] if band[0] > c.depth_range[1] else c.depth_range[0]
         s, cost = depth_ratio(scene, params.transl[0].numpy().astype(np.float64), v[ids], parts,
                               v[:: c.depth_body_stride], low, high)
         return params.replace(transl=params.transl * s), cost, s
@@ -182,8 +191,8 @@ class GlobalFitter:
         trace: list[float] = []
         project = None
         if c.depth_search:
-            params, cost, ratio = self.place(params, contacts, scene)
-            if ratio != 1.0 and cost <= c.depth_lock_cost:
+            params, _, ratio = self.place(params, contacts, scene, previous)
+            if ratio != 1.0:  # a slid body keeps the depth the scene gave it
                 project = depth_lock(params)
         jumped = previous is not None and float((params.transl - previous.transl).norm()) > c.jump_m
         if len(contacts.seen_ids) or jumped:

@@ -101,8 +101,8 @@ class MoCapPipeline:
         unseen = np.setdiff1d(ids, hits.vertex_ids)
         return Contacts(hits.vertex_ids, hits.points, unseen)
 
-    def _select(self, hyps: list, mask: np.ndarray | None, up: np.ndarray, scene: SceneMesh
-                ) -> tuple[BodyParams, Contacts]:
+    def _select(self, hyps: list, mask: np.ndarray | None, up: np.ndarray, scene: SceneMesh,
+                previous: BodyParams | None = None) -> tuple[BodyParams, Contacts]:
         """The stage-1 hypothesis (and its contacts) with the lowest scene cost at its best depth, plus
         ``shift_cost`` times the depth change that needed, among those with a stage-1 energy within
         ``hypothesis_band`` of the lowest (the first only, without ``scene_hypotheses``)."""
@@ -116,7 +116,7 @@ class MoCapPipeline:
             contacts = self._contacts(h.params, mask, up)
             cost = 0.0
             if len(hyps) > 1:
-                _, cost, ratio = self.stage2.place(h.params, contacts, scene)
+                _, cost, ratio = self.stage2.place(h.params, contacts, scene, previous)
                 cost += c.shift_cost * abs(ratio - 1.0)
             if best is None or cost < best[0]:
                 best = (cost, h.params, contacts)
@@ -136,7 +136,7 @@ class MoCapPipeline:
             params, contacts = hyps[0].params, None
             if c.stages >= 2:
                 t = time.perf_counter()
-                params, contacts = self._select(hyps, mask, up, scene)
+                params, contacts = self._select(hyps, mask, up, scene, prev)
                 seconds["contacts"] += time.perf_counter() - t
             stages = {"stage1": params}  # the hypothesis chosen (by the scene from stage 2 on)
             if c.stages >= 2:
