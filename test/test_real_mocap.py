@@ -29,9 +29,10 @@ def test_stage1_fits_a_real_person_within_a_few_pixels() -> None:
     res = fit_image(fitter, image, min_keypoints=6, focal_factor=1.0)
     (person,) = res["persons"]
     assert person["labelled"] == 17
-    # Seen: 5.0 px on this 640 x 425 photo (the person is ~300 px tall).  12 px (4 % of the body height) still
-    # allows for the annotation noise and the body model's joint definitions; a body turned the wrong way, at the
-    # wrong depth or with the limbs not fitted is off by tens of pixels.
+    # Seen: 3.6 px on this 640 x 425 photo (5.0 px before the stage-1 changes of 944fa20); the person is ~300 px
+    # tall.  12 px (4 % of the body height) still allows for the annotation noise and the body model's joint
+    # definitions; a body turned the wrong way, at the wrong depth or with the limbs not fitted is off by tens
+    # of pixels.
     assert person["fit"].reprojection_px < 12.0
     dist = np.linalg.norm(person["uv"] - person["annotated"][:, :2], axis=1)
     assert person["fit"].reprojection_px == pytest.approx(dist.mean(), rel=1e-4)
