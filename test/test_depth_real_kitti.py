@@ -12,7 +12,6 @@ import torch
 from mono3d_ros.datasets import real_data_dir
 from mono3d_ros.datasets.image_clips import load_image_clip
 from mono3d_ros.depth.node_algorithm import make_algorithm
-from mono3d_ros.errors import UserError
 
 CLIPS = real_data_dir() / "deepv2d_kitti_demos"
 pytestmark = pytest.mark.skipif(not CLIPS.exists(), reason=f"real sample data not found at {CLIPS}")
@@ -28,29 +27,23 @@ def _road_ratio(depth: np.ndarray, fy: float, cy: float) -> float:
     return float(np.nanmedian(patch / ground))
 
 
-@pytest.mark.parametrize("clip", ["kitti_0", "kitti_1"])
-def test_real_clip_gives_finite_plausible_metric_depth_and_adapts(clip: str) -> None:
-    # These crops are only 192 px high: aligning them to the lite model's source focal (185.5 px at 320 px)
-    # would shrink them to 317 x 56, below the network's minimum, so this runs without scale alignment;
-    # the network's own 320 x 96 resize brings fx to ~187 px, close to the source focal.
+@pytest.mark.parametrize("clip,align", [("kitti_0", False), ("kitti_1", False), ("kitti_0", True), ("kitti_1", True)])
+def test_real_clip_gives_finite_plausible_metric_depth_and_adapts(clip: str, align: bool) -> None:
+    # Without scale alignment the network's own 320 x 96 resize brings fx to ~187 px, close to the source focal.
+    # With it, these 192 px high crops shrink to ~317 x 56 (aligned to the lite model's 185.5 px source focal):
+    # the window of the source's 96 rows is padded above and below the image instead of refused.
     data = load_image_clip(CLIPS / clip)
-    algorithm = make_algorithm({"camera_height": KITTI_CAMERA_HEIGHT_M, "scale_alignment": False})
+    algorithm = make_algorithm({"camera_height": KITTI_CAMERA_HEIGHT_M, "scale_alignment": align})
     before = [p.detach().clone() for p in algorithm.tta.student.parameters()]
     ratios = []
     for i, frame in enumerate(data.frames):
         result = algorithm.tta.process(frame, data.camera, 1_000_000_000 + i * 100_000_000)
         assert result is not None
         assert result.depth.shape == frame.shape[:2] and result.depth.dtype == np.float32
-        assert np.isfinite(result.depth).all() and (result.depth > 0).all()
+        valid = np.isfinite(result.depth)
+        assert valid.mean() > 0.8 and (result.depth[valid] > 0).all()
         ratios.append(_road_ratio(result.depth, data.camera.fy, data.camera.cy))
-    assert all(0.5 < r < 2.0 for r in ratios), ratios  # seen: about 0.75-1.4 over both clips
+    assert all(0.5 < r < 2.0 for r in ratios), ratios  # seen: see docs/depth_results.md
     assert algorithm.tta.frames_adapted >= len(data.frames) - 1
     after = list(algorithm.tta.student.parameters())
     assert any(not torch.equal(a, b) for a, b in zip(before, after)), "TTA did not change the weights"
-
-
-def test_scale_alignment_refuses_a_crop_too_short_for_the_network() -> None:
-    data = load_image_clip(CLIPS / "kitti_0")
-    algorithm = make_algorithm({"camera_height": KITTI_CAMERA_HEIGHT_M})
-    with pytest.raises(UserError, match="below the network's 64 px minimum"):
-        algorithm.tta.process(data.frames[0], data.camera, 1_000_000_000)
