@@ -19,8 +19,8 @@ BAG = Path(__file__).resolve().parents[1] / "bags" / "indoor_sit"
 NODE = "mocap_node"
 
 
-def _scene_files(tmp_path: Path) -> tuple[Path, Path]:
-    """The bag's latched scan mesh (camera frame) as PLY + per-vertex labels."""
+def _scene_files(tmp_path: Path) -> tuple[Path, Path, set[tuple[int, int]]]:
+    """The bag's latched scan mesh (camera frame) as PLY + per-vertex labels, and its image header stamps."""
     import trimesh
 
     from mono3d_ros.bag.reader import BagReader
@@ -28,28 +28,28 @@ def _scene_files(tmp_path: Path) -> tuple[Path, Path]:
     from mono3d_ros.sim.indoor_bag import SCENE_FACES_TOPIC, SCENE_VERTICES_TOPIC, scene_mesh_from_messages
 
     with BagReader(BAG) as reader:
-        latched = {raw.topic: typestore().deserialize_cdr(raw.data, raw.msgtype)
-                   for raw in reader.messages([SCENE_VERTICES_TOPIC, SCENE_FACES_TOPIC])}
+        msgs = [(raw.topic, typestore().deserialize_cdr(raw.data, raw.msgtype))
+                for raw in reader.messages([SCENE_VERTICES_TOPIC, SCENE_FACES_TOPIC, "/camera/image_raw"])]
+    latched = {topic: msg for topic, msg in msgs if topic != "/camera/image_raw"}
+    stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for topic, m in msgs if topic == "/camera/image_raw"}
     scene = scene_mesh_from_messages(latched[SCENE_VERTICES_TOPIC], latched[SCENE_FACES_TOPIC])
     mesh, labels = tmp_path / "scene.ply", tmp_path / "scene_labels.npy"
     trimesh.Trimesh(scene["vertices"], scene["faces"], process=False).export(mesh)
     np.save(labels, scene["labels"])
-    return mesh, labels
+    return mesh, labels, stamps
 
 
 def test_mocap_node_replays_an_indoor_bag(tmp_path, run_mono3d, listener, start_node):  # noqa: F811
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseArray
-    from sensor_msgs.msg import Image
     from visualization_msgs.msg import Marker, MarkerArray
 
-    mesh, labels = _scene_files(tmp_path)
+    mesh, labels, image_stamps = _scene_files(tmp_path)
     out = f"/{NODE}"
     listener.subscribe(MarkerArray, f"{out}/markers")
     listener.subscribe(PoseArray, f"{out}/joints")
     listener.subscribe(Marker, f"{out}/scene_mesh", latched=True)
     listener.subscribe(DiagnosticArray, "/diagnostics")
-    listener.subscribe(Image, "/camera/image_raw")
     node = start_node(NODE, "-r", "image:=/camera/image_raw", "-r", "camera_info:=/camera/camera_info",
                       "-r", "keypoints:=/camera/keypoints", "-r", "person_mask:=/camera/person_mask",
                       "-p", f"scene_mesh:={mesh}", "-p", f"scene_labels:={labels}", "-p", "diagnostics_period_s:=0.5")
@@ -68,8 +68,7 @@ def test_mocap_node_replays_an_indoor_bag(tmp_path, run_mono3d, listener, start_
     assert body.type == Marker.TRIANGLE_LIST and len(body.points) > 0 and len(body.points) % 3 == 0
     assert len(body.colors) == len(body.points)
     assert body.header.frame_id == "camera_optical_frame"
-    image_stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in listener.messages["/camera/image_raw"]}
-    assert (body.header.stamp.sec, body.header.stamp.nanosec) in image_stamps  # header passthrough
+    assert (body.header.stamp.sec, body.header.stamp.nanosec) in image_stamps  # header passthrough (bag images)
     points = np.array([[p.x, p.y, p.z] for p in body.points])
     assert np.isfinite(points).all() and 1.0 < np.median(points[:, 2]) < 10.0  # in front of the camera
     assert "contacts" in by_ns and by_ns["contacts"].type == Marker.SPHERE_LIST and by_ns["contacts"].points
