@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import json
 import os
 import pickle
 import time
@@ -291,7 +292,11 @@ def run(args: argparse.Namespace) -> int:
     lines += [f"[{'PASS' if ok else 'FAIL'}] {text}" for text, ok in checks]
     if "continual" in parts:
         lines.append(f"accumulated RMSE plot: {args.plot}")
-    emit(table, flat, args.json, title=title)
+    if table:
+        emit(table, flat, args.json, title=title)
+    elif args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(flat, indent=2, sort_keys=True) + "\n")
     print("\n".join(lines))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text((format_table(table, title) + "\n" if table else "") + "\n".join(lines) + "\n")
