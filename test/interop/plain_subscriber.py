@@ -5,7 +5,9 @@ conventions documented in the README from the messages alone, then writes a JSON
     python plain_subscriber.py --out verdict.json --input /a/image_raw --input /b/image_raw [--timeout 120]
 
 ``--input``: the camera image topics the nodes are fed from (header passthrough: every output stamp and
-frame_id must be those of an input image).  Prints ``ready`` once every output topic has a publisher and
+frame_id must be those of an input image).  The latched ``/mocap_node/scene_mesh`` (the deformed scene) is
+published only when the scene deforms, so it is required once mocap_node reports ``deformed_vertices`` > 0
+on /diagnostics, and checked whenever it arrives.  Prints ``ready`` once every output topic has a publisher and
 subscribes before that, so lazy nodes work; exits when every topic has delivered or after ``--timeout``.
 """
 from __future__ import annotations
@@ -39,6 +41,7 @@ OUTPUTS = {  # topic -> (type, latched)
     "/mocap_node/scene_mesh": (Marker, True),
     "/diagnostics": (DiagnosticArray, False),
 }
+SETTLE_S = 2.0
 NUMPY_OF_FIELD = {PointField.INT8: "i1", PointField.UINT8: "u1", PointField.INT16: "i2", PointField.UINT16: "u2",
                   PointField.INT32: "i4", PointField.UINT32: "u4", PointField.FLOAT32: "f4", PointField.FLOAT64: "f8"}
 
@@ -57,6 +60,7 @@ class Checker:
         self.depth_sizes: dict[int, tuple[int, int]] = {}
         self.info_sizes: dict[int, tuple[int, int]] = {}
         self.diagnosed: set[str] = set()
+        self.deformed_vertices = 0  # largest mocap_node `deformed_vertices` seen on /diagnostics
         self.deferred: list[tuple[str, object]] = []  # outputs that came before the subscriber saw their input
 
     def error(self, topic: str, text: str) -> None:
@@ -157,6 +161,8 @@ class Checker:
                 if not values.get(key, "").isdigit():
                     self.error(topic, f"{node}: {key} missing or not a count: {values.get(key)!r}")
             self.diagnosed.add(node)
+            if node == "mocap_node" and values.get("deformed_vertices", "").isdigit():
+                self.deformed_vertices = max(self.deformed_vertices, int(values["deformed_vertices"]))
 
     # ---- shared checks
     def cloud(self, topic: str, msg: PointCloud2, names: tuple[str, ...]) -> np.ndarray | None:
@@ -215,9 +221,18 @@ class Checker:
             self.error("/depth_tta_node/camera_info", "no camera_info with the stamp of a depth image")
         for node in set(NODES) - self.diagnosed:
             self.error("/diagnostics", f"no status from {node}")
-        missing = [t for t in OUTPUTS if not self.received[t]]
+        missing = [t for t in self.expected() if not self.received[t]]
         return {"inputs": len(self.inputs), "received": dict(self.received), "errors": dict(self.errors),
-                "missing": missing, "ok": not missing and not any(self.errors.values())}
+                "missing": missing, "deformed_vertices": self.deformed_vertices,
+                "ok": not missing and not any(self.errors.values())}
+
+    def expected(self) -> list[str]:
+        """Every output; the latched deformed scene only once mocap_node reports a deformation."""
+        return [t for t in OUTPUTS if t != "/mocap_node/scene_mesh" or self.deformed_vertices > 0]
+
+    def complete(self) -> bool:
+        return all(self.received[t] for t in self.expected()) and self.diagnosed == set(NODES) \
+            and bool(set(self.info_sizes) & set(self.depth_sizes))
 
 
 def main() -> int:
@@ -252,16 +267,20 @@ def main() -> int:
                          durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
         node.create_subscription(msg_type, topic, lambda msg, t=topic: on_output(t, msg), qos)
     deadline = time.monotonic() + args.timeout
-    ready = False
+    ready, settle = False, None
     while time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.1)
         if not ready and all(node.count_publishers(t) for t in OUTPUTS):
             ready = True
             deadline = time.monotonic() + args.timeout  # from now on, for the messages
             print("ready", flush=True)
-        if all(checker.received[t] for t in OUTPUTS) and checker.diagnosed == set(NODES) \
-                and set(checker.info_sizes) & set(checker.depth_sizes):
-            break
+        if checker.complete():
+            if settle is None:  # a few more diagnostics periods: a deformation reported late adds a topic
+                settle = time.monotonic() + SETTLE_S
+            elif time.monotonic() > settle:
+                break
+        else:
+            settle = None
     for topic, msg in checker.deferred:  # never matched an input: checked (and reported) now
         checker.on_output(topic, msg)
     verdict = checker.finish()
