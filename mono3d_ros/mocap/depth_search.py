@@ -24,11 +24,15 @@ import numpy as np
 from mono3d_ros.mocap.scene import SceneMesh
 
 
-def plane_distance(points: np.ndarray, scene: SceneMesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def plane_distance(points: np.ndarray, scene: SceneMesh, max_distance: float = np.inf
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Signed point-to-plane distance (N,) at the nearest scene vertex (negative = behind), the vertex distance and
-    the vertex ids."""
-    dist, idx = scene.tree.query(points)
-    return np.einsum("ij,ij->i", points - scene.vertices[idx], scene.normals[idx]), dist, idx
+    the vertex ids; points with no vertex within ``max_distance`` get +inf, inf and id 0."""
+    dist, idx = scene.tree.query(points, distance_upper_bound=max_distance)
+    found = np.isfinite(dist)
+    idx = np.where(found, idx, 0)
+    signed = np.einsum("ij,ij->i", points - scene.vertices[idx], scene.normals[idx])
+    return np.where(found, signed, np.inf), dist, idx
 
 
 def scene_cost(scene: SceneMesh, shifts: np.ndarray, contacts: np.ndarray, parts: np.ndarray, body: np.ndarray,
@@ -42,7 +46,7 @@ def scene_cost(scene: SceneMesh, shifts: np.ndarray, contacts: np.ndarray, parts
         gaps = np.stack([np.percentile(d[:, parts == p], percentile, axis=1) for p in np.unique(parts)], 1)
         gaps = np.maximum(gaps - touch_m, 0.0) + np.maximum(-gaps - sink_m, 0.0)
         contact = (gaps**2 / (gaps**2 + rho**2)).mean(1)
-    b, near, idx = plane_distance((body[None] + shifts[:, None]).reshape(-1, 3), scene)
+    b, near, idx = plane_distance((body[None] + shifts[:, None]).reshape(-1, 3), scene, depth_m)
     inside = (b < 0) & (near < depth_m) & ~scene.is_deformable[idx]
     return contact + w_pen * inside.reshape(S, -1).mean(1)
 

@@ -43,6 +43,7 @@ class Stage2Config:
     lr: float = 0.01
     lr_halve_every: int = 15
     local_margin_m: float = 0.5  # scene vertices farther than this from the body's box are not queried
+    query_max_m: float = 0.3  # nearest-vertex queries of the contact/penetration terms are bounded to this (speed)
     depth_search: bool = True  # slide the body along its pelvis ray to meet the scene first (depth_search.py)
     depth_range: tuple[float, float] = (0.7, 1.3)  # depth ratios searched
     depth_body_stride: int = 8  # every n-th body vertex in the penetration part of the depth search
@@ -102,7 +103,8 @@ class SceneObjective:
         t = {
             "2d": losses.reprojection(out.keypoints(self.layout), self.target, self.K, c.rho_px, c.min_score)[0],
             "seen": losses.seen_contact(contact[: self.n_seen], self.hits, c.rho_contact),
-            "unseen": losses.unseen_contact(contact[self.n_seen:], self.local, self.scene_vertices, c.rho_contact),
+            "unseen": losses.unseen_contact(contact[self.n_seen:], self.local, self.scene_vertices, c.rho_contact,
+                                            c.query_max_m),
         }
         if self.previous is not None:
             dt, dr, dp = losses.temporal(params, self.previous)

@@ -83,7 +83,7 @@ def control_vertices(local: LocalScene, body_points: np.ndarray, body_normals: n
 def movable_region(scene: SceneMesh, local: LocalScene, body_points: np.ndarray, rings: int, seed_max_m: float
                    ) -> np.ndarray:
     """Deformable scene vertices within ``rings`` rings of the nearest vertices (closer than ``seed_max_m``)."""
-    dist, i = local.nearest(body_points)
+    dist, i = local.nearest(body_points, seed_max_m)
     seeds = np.unique(local.ids[i[dist < seed_max_m]])
     if len(seeds) == 0:
         return np.zeros(0, np.int64)
@@ -139,7 +139,7 @@ class JointFitter:
         def energy() -> torch.Tensor:
             t, body_points = objective.terms(params, self.subset)
             pen, _ = losses.penetration(body_points[0], objective.local, objective.scene_vertices,
-                                        objective.scene_normals, c.rho_contact)
+                                        objective.scene_normals, c.rho_contact, c.query_max_m)
             t["pen"] = pen
             return objective.weighted(t)
 

@@ -43,26 +43,30 @@ def seen_contact(vertices: torch.Tensor, hits: torch.Tensor, rho: float = 0.05) 
     return gmof_unscaled(vertices - hits, rho).mean()
 
 
-def nearest_distance(points: torch.Tensor, local: LocalScene, targets: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
-    """Distances (N,) from points (N, 3) to their nearest vertex of ``local`` (``targets``: its vertices as a
-    tensor); the index search carries no gradient, the distance does."""
-    _, idx = local.nearest(points.detach().numpy().astype(np.float64))
-    return (points - targets[idx]).norm(dim=-1), idx
-
-
-def unseen_contact(vertices: torch.Tensor, local: LocalScene, targets: torch.Tensor, rho: float = 0.05) -> torch.Tensor:
-    """E_un: Chamfer of the contact vertices without hits (N, 3) to the scene vertices, under GMoF_unscaled."""
+def unseen_contact(vertices: torch.Tensor, local: LocalScene, targets: torch.Tensor, rho: float = 0.05,
+                   max_distance: float = np.inf) -> torch.Tensor:
+    """E_un: Chamfer of the contact vertices without hits (N, 3) to the scene vertices, under GMoF_unscaled.
+    Vertices with no scene vertex within ``max_distance`` count as at that distance (a bounded KD-tree query is
+    several times faster; for ``max_distance`` >> ``rho`` the robust cost is saturated there, its gradient ~0)."""
     if len(vertices) == 0:
         return vertices.new_zeros(())
-    d, _ = nearest_distance(vertices, local, targets)
+    dist, idx = local.nearest(vertices.detach().numpy().astype(np.float64), max_distance)
+    near = np.isfinite(dist)
+    d = torch.full((len(vertices),), float(max_distance), dtype=vertices.dtype)
+    d[near] = (vertices[near] - targets[idx[near]]).norm(dim=-1)
     return gmof_unscaled(d, rho).mean()
 
 
 def penetration(vertices: torch.Tensor, local: LocalScene, targets: torch.Tensor, target_normals: torch.Tensor,
-                rho: float = 0.05) -> tuple[torch.Tensor, int]:
+                rho: float = 0.05, max_distance: float = np.inf) -> tuple[torch.Tensor, int]:
     """E_pen: body vertices behind the (current, deformed) scene surface by MoCapDeform's normal test
-    ((s - v) . n_s > 0 for the nearest scene vertex s) pulled to s under GMoF_unscaled; also the count."""
-    d, idx = nearest_distance(vertices, local, targets)
+    ((s - v) . n_s > 0 for the nearest scene vertex s) pulled to s under GMoF_unscaled; also the count.
+    Vertices with no scene vertex within ``max_distance`` are not tested (for ``max_distance`` >> ``rho`` their
+    robust cost is saturated and carries no gradient anyway)."""
+    d, idx = local.nearest(vertices.detach().numpy().astype(np.float64), max_distance)
+    near = np.flatnonzero(np.isfinite(d))
+    vertices, idx = vertices[near], idx[near]
+    d = (vertices - targets[idx]).norm(dim=-1)
     inside = ((targets[idx] - vertices) * target_normals[idx]).sum(-1) > 0
     if not bool(inside.any()):
         return vertices.new_zeros(()), 0

@@ -93,9 +93,11 @@ class LocalScene:
     normals: np.ndarray
     tree: cKDTree
 
-    def nearest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(distances, local indices) of the nearest local vertex of each point."""
-        d, i = self.tree.query(points)
+    def nearest(self, points: np.ndarray, max_distance: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
+        """(distances, local indices) of the nearest local vertex of each point; with ``max_distance``, points
+        with no vertex that near get distance inf and index ``len(ids)`` (the KD-tree then prunes early, which
+        is several times faster for body points far from the scene)."""
+        d, i = self.tree.query(points, distance_upper_bound=max_distance)
         return d, np.asarray(i, dtype=np.int64)
 
 
