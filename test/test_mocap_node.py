@@ -25,7 +25,7 @@ def _scene_files(tmp_path: Path) -> tuple[Path, Path, set[tuple[int, int]]]:
 
     from mono3d_ros.bag.reader import BagReader
     from mono3d_ros.bag.writer import typestore
-    from mono3d_ros.sim.indoor_bag import SCENE_FACES_TOPIC, SCENE_VERTICES_TOPIC, scene_mesh_from_messages
+    from msg_adapters.scene_mesh import SCENE_FACES_TOPIC, SCENE_VERTICES_TOPIC, scene_mesh_from_messages
 
     with BagReader(BAG) as reader:
         msgs = [(raw.topic, typestore().deserialize_cdr(raw.data, raw.msgtype))

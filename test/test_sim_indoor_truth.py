@@ -152,7 +152,8 @@ def test_bag_carries_every_topic_and_the_scene_mesh(sequence, frames, tmp_path_f
     from rosbags.rosbag2 import Reader
 
     from mono3d_ros.bag.writer import typestore
-    from mono3d_ros.sim.indoor_bag import SCENE_FACES_TOPIC, SCENE_VERTICES_TOPIC, scene_mesh_from_messages, write_bag
+    from mono3d_ros.sim.indoor_bag import write_bag
+    from msg_adapters.scene_mesh import SCENE_FACES_TOPIC, SCENE_VERTICES_TOPIC, scene_mesh_from_messages
     from msg_adapters.keypoints import pointcloud2_to_keypoints
     from msg_adapters.pointcloud2 import pointcloud2_to_numpy
 

@@ -79,7 +79,7 @@ def with_scan_mesh(spec: NodeSpec, bag: Path, out: Path) -> NodeSpec:
 
     if spec.executable != "mocap_node" or spec.parameters.get("scene_mesh"):
         return spec
-    from mono3d_ros.sim.indoor_bag import SCENE_FACES_TOPIC, SCENE_VERTICES_TOPIC, scene_mesh_from_messages
+    from msg_adapters.scene_mesh import SCENE_FACES_TOPIC, SCENE_VERTICES_TOPIC, scene_mesh_from_messages
 
     with BagReader(bag) as reader:
         if not {SCENE_VERTICES_TOPIC, SCENE_FACES_TOPIC} <= set(reader.topics):

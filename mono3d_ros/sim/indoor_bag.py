@@ -34,11 +34,11 @@ from msg_adapters.camera_info import camera_to_camera_info
 from msg_adapters.header import make_header
 from msg_adapters.image import depth_to_image, numpy_to_image
 from msg_adapters.keypoints import keypoints_to_pointcloud2
-from msg_adapters.pointcloud2 import numpy_to_pointcloud2, pointcloud2_to_numpy, xyz_to_pointcloud2
+from msg_adapters.pointcloud2 import numpy_to_pointcloud2, xyz_to_pointcloud2
+from msg_adapters.scene_mesh import SCENE_FACES_TOPIC, SCENE_VERTICES_TOPIC
 
 FLAVOR = "rosbags"
 FRAME_ID = "camera_optical_frame"
-SCENE_VERTICES_TOPIC, SCENE_FACES_TOPIC = "/gt/scene_mesh_vertices", "/gt/scene_mesh_faces"
 _ZERO = QosTime(0, 0)
 _INFINITE = QosTime(2147483647, 4294967295)
 LATCHED = Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL, _INFINITE,
@@ -130,17 +130,3 @@ def write_bag(seq: IndoorSequence, path: Path, progress: bool = True, body_verti
                 del messages["/gt/body_vertices"]
             for topic, msg in messages.items():
                 bag.write(topic, frame.stamp_ns, msg)
-
-
-def scene_mesh_from_messages(vertices_msg: Any, faces_msg: Any) -> dict[str, np.ndarray]:
-    """Decode the latched scene mesh: ``vertices`` (V, 3), ``normals`` (V, 3), ``labels`` (V,), ``instances`` (V,),
-    ``faces`` (F, 3), camera frame."""
-    v = pointcloud2_to_numpy(vertices_msg)
-    f = pointcloud2_to_numpy(faces_msg)
-    return {
-        "vertices": np.stack([v["x"], v["y"], v["z"]], axis=1).astype(np.float64),
-        "normals": np.stack([v["nx"], v["ny"], v["nz"]], axis=1).astype(np.float64),
-        "labels": np.asarray(v["label"], dtype=np.uint8),
-        "instances": np.asarray(v["instance"], dtype=np.int32),
-        "faces": np.stack([f["v0"], f["v1"], f["v2"]], axis=1).astype(np.int64),
-    }
