@@ -24,3 +24,4 @@ occupancy_node:
     density_threshold: -1.0
     use_semantic_input: true            # fuse the optional `semantic` topic when published
     warm_up: true                       # two blank predictions at start: the first frames are not slow
+    markers_surface_only: true          # ~/markers: only voxels with an empty face neighbour (same picture)

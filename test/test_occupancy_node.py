@@ -75,12 +75,22 @@ def test_node_on_a_recorded_drive_publishes_voxels_grid_and_markers(run_mono3d, 
     road = cloud["label"] == SSC_CLASSES.index("road")
     assert np.all(cloud["z"] > 0) and road.any() and np.median(cloud["y"][road]) > 0
 
-    # ~/markers: DELETEALL, then one CUBE_LIST per class present, all with the input header
+    # ~/markers: DELETEALL, then one CUBE_LIST per class with visible voxels, all with the input header; by
+    # default only surface voxels (an empty face neighbour) are drawn: each cube is an occupied voxel of its class
+    # and no cube is hidden on all six sides
     assert marker_msg.markers[0].action == DELETEALL
     cubes = marker_msg.markers[1:]
-    classes = np.unique(cloud["label"])
-    assert [(m.type, m.ns, len(m.points)) for m in cubes] == \
-        [(CUBE_LIST, SSC_CLASSES[c], int(np.sum(cloud["label"] == c))) for c in classes]
+    assert cubes and all(m.type == CUBE_LIST for m in cubes)
+    padded = np.pad(grid != 0, 1)
+    drawn = 0
+    for m in cubes:
+        label = SSC_CLASSES.index(m.ns)
+        ijk = np.round((np.array([(p.x, p.y, p.z) for p in m.points]) - first) / 0.2).astype(int)
+        assert np.all(grid[tuple(ijk.T)] == label)
+        neighbours = [padded[tuple((ijk + 1 + step).T)] for step in np.vstack([np.eye(3, dtype=int), -np.eye(3, dtype=int)])]
+        assert not np.all(neighbours, axis=0).any()
+        drawn += len(m.points)
+    assert 0 < drawn <= len(cloud)
     assert all(m.header.stamp == cloud_msg.header.stamp and m.header.frame_id == "camera_optical_frame"
                for m in marker_msg.markers)
 

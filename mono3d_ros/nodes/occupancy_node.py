@@ -19,6 +19,7 @@ from visualization_msgs.msg import MarkerArray
 from mono3d_ros.nodes.base import Input, Output, Param, PerceptionNode, run_node
 from mono3d_ros.nodes.contract import Algorithm, OccupancyResult
 from mono3d_ros.labels import SSC_CLASSES, SSC_PALETTE
+from mono3d_ros.occupancy.surface import surface_points
 from msg_adapters.markers import cube_list_marker, delete_all_marker, marker_array
 from msg_adapters.multiarray import numpy_to_multiarray
 from msg_adapters.pointcloud2 import xyz_to_pointcloud2
@@ -36,6 +37,8 @@ class OccupancyNode(PerceptionNode):
         Param("density_threshold", -1.0, "density above which a voxel is occupied (< 0: the checkpoint's validated threshold)"),
         Param("use_semantic_input", True, "fuse the optional 'semantic' topic when it is published"),
         Param("warm_up", True, "predict two blank frames at start so that the first real frames are not slow"),
+        Param("markers_surface_only", True, "~/markers draws only voxels with an empty face neighbour (same picture, "
+              "far fewer cubes); ~/voxels and ~/grid always carry every occupied voxel"),
     )
     INPUTS = (Input("semantic", "mono8", False, "per-pixel class ids from an external segmenter",
                     enabled_by="use_semantic_input"),)
@@ -53,16 +56,19 @@ class OccupancyNode(PerceptionNode):
     def to_messages(self, result: OccupancyResult, header: Header) -> dict[str, Any]:
         return {"voxels": xyz_to_pointcloud2(result.centres, header, label=result.labels, density=result.density),
                 "grid": grid_message(result),
-                "markers": class_markers(result, header)}
+                "markers": class_markers(result, header, self.params["markers_surface_only"])}
 
 
-def class_markers(result: OccupancyResult, header: Header) -> Any:
+def class_markers(result: OccupancyResult, header: Header, surface_only: bool = True) -> Any:
     """DELETEALL (classes gone from the new grid disappear), then one CUBE_LIST per class present."""
     markers = [delete_all_marker(header)]
-    for label in np.unique(result.labels):
+    keep = (surface_points(result.grid, result.origin, result.voxel_size, result.centres) if surface_only
+            else np.ones(len(result.centres), bool))
+    centres, labels = result.centres[keep], result.labels[keep]
+    for label in np.unique(labels):
         palette = SSC_PALETTE[label] if label < len(SSC_PALETTE) else np.array([255, 255, 255], np.uint8)
         name = SSC_CLASSES[label] if label < len(SSC_CLASSES) else f"class_{label}"
-        markers.append(cube_list_marker(result.centres[result.labels == label], result.voxel_size, palette,
+        markers.append(cube_list_marker(centres[labels == label], result.voxel_size, palette,
                                         header, ns=name, marker_id=int(label)))
     return marker_array(markers)
 
