@@ -166,7 +166,8 @@ def _plot(curves: dict[str, list[float]], boundaries: list[tuple[int, str]], pat
         ax.plot(np.cumsum(values), label=label)
     for x, name in boundaries:
         ax.axvline(x, color="grey", lw=0.5)
-        ax.text(x, ax.get_ylim()[1] * 0.95, name.split(",")[0], fontsize=7, rotation=90, va="top")
+        label = ",".join(p for p in name.split(",") if not p.startswith(("seed=", "width=", "height=")))
+        ax.text(x, ax.get_ylim()[1] * 0.95, label, fontsize=7, rotation=90, va="top")
     ax.set_xlabel("frame (continual run)")
     ax.set_ylabel("accumulated RMSE (m)")
     ax.legend()
