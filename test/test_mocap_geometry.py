@@ -142,3 +142,36 @@ def test_rings_grow_by_one_edge_per_ring():
     one = scene.rings(np.array([centre]), 1).sum()
     assert one == 7  # the centre and its 6 neighbours in this triangulation
     assert scene.rings(np.array([centre]), 2).sum() > one
+
+
+def test_bounded_nearest_queries_agree_near_the_scene_and_mark_far_points():
+    import torch
+
+    from mono3d_ros.mocap.depth_search import plane_distance
+    from mono3d_ros.mocap.losses import unseen_contact
+    from mono3d_ros.mocap.scene import local_scene
+
+    scene = plane_scene(z=3.0, n=11)  # vertices 0.4 m apart
+    near = np.array([[0.05, 0.1, 2.9], [-0.3, 0.2, 3.1]])  # within 0.3 m of a vertex
+    far = np.array([[0.0, 0.0, 1.0]])
+    points = np.vstack([near, far])
+    local = local_scene(scene, points, margin=0.5)
+    d_all, i_all = local.nearest(points)
+    d, i = local.nearest(points, max_distance=0.3)
+    np.testing.assert_allclose(d[:2], d_all[:2])
+    np.testing.assert_array_equal(i[:2], i_all[:2])
+    assert np.isinf(d[2]) and i[2] == len(local.ids)
+
+    signed, dist, _ = plane_distance(points, scene, max_distance=0.3)
+    np.testing.assert_allclose(signed[:2], plane_distance(near, scene)[0])
+    assert signed[0] > 0 > signed[1]  # 0.1 m in front of the plane, 0.1 m behind it
+    assert np.isinf(signed[2]) and np.isinf(dist[2])
+
+    targets = torch.as_tensor(local.vertices, dtype=torch.float32)
+    v = torch.as_tensor(points, dtype=torch.float32).requires_grad_(True)
+    bounded = unseen_contact(v, local, targets, 0.05, max_distance=0.3)
+    bounded.backward()
+    assert torch.all(v.grad[2] == 0)  # the far point counts as at 0.3 m, a constant
+    full = unseen_contact(v[:2].detach(), local, targets, 0.05)
+    saturated = 0.3**2 / (0.3**2 + 0.05**2)
+    assert float(bounded.detach()) == pytest.approx((2 * float(full) + saturated) / 3, rel=1e-5)
