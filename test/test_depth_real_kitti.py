@@ -27,7 +27,8 @@ def _road_ratio(depth: np.ndarray, fy: float, cy: float) -> float:
     return float(np.nanmedian(patch / ground))
 
 
-@pytest.mark.parametrize("clip,align", [("kitti_0", False), ("kitti_1", False), ("kitti_0", True), ("kitti_1", True)])
+# The unaligned case adapts on the full 1088 x 192 image (~45 s on 2 cores): one clip of it is enough.
+@pytest.mark.parametrize("clip,align", [("kitti_0", False), ("kitti_0", True), ("kitti_1", True)])
 def test_real_clip_gives_finite_plausible_metric_depth_and_adapts(clip: str, align: bool) -> None:
     # Without scale alignment the network's own 320 x 96 resize brings fx to ~187 px, close to the source focal.
     # With it, these 192 px high crops shrink to ~317 x 56 (aligned to the lite model's 185.5 px source focal):
