@@ -34,6 +34,14 @@ def test_positional_encoding_shape_and_values():
         assert torch.allclose(block[3:], torch.cos(f * x[0]), atol=1e-5)
 
 
+def test_positional_encoding_batched_without_input_matches_sin_cos():
+    x = torch.randn(2, 5, 3)
+    enc = positional_encoding(x, num_freqs=4, freq_factor=2.0, include_input=False)
+    assert enc.shape == (2, 5, 24)
+    expected = torch.cat([f(2.0 * 2 ** k * x) for k in range(4) for f in (torch.sin, torch.cos)], dim=-1)
+    assert torch.allclose(enc, expected, atol=1e-5)
+
+
 def test_inverse_depth_code_maps_near_far_to_plus_minus_one():
     z = torch.tensor([3.0, 80.0, 1.0 / ((1 / 3 + 1 / 80) / 2)])
     assert torch.allclose(inverse_depth_code(z, 3.0, 80.0), torch.tensor([1.0, -1.0, 0.0]), atol=1e-5)
@@ -101,6 +109,20 @@ def test_linear_attention_shapes_and_permutation_equivariance():
     out = linear_attention(q, torch.zeros(8, 4), v)
     expected = torch.softmax(q / 2.0, -1) @ v.mean(0, keepdim=True).expand(4, 4)
     assert torch.allclose(out, expected, atol=1e-5)
+
+
+def test_cross_task_attention_equals_the_written_out_equations():
+    """The folded 1/sqrt(D) scale gives eq. 7.8-7.9 exactly: softmax_c(Q/sqrt D) softmax_p(K/sqrt D)^T V."""
+    torch.manual_seed(2)
+    att = CrossTaskAttention(16)
+    d, s = torch.randn(4, 8, 16), torch.randn(4, 8, 16)
+
+    def eq(q, k, v):
+        return torch.softmax(q / 4.0, -1) @ (torch.softmax(k / 4.0, -2).transpose(-1, -2) @ v)
+
+    out_d, out_s = att(d, s)
+    assert torch.allclose(out_d, d + eq(att.q["density"](d), att.k["semantic"](s), att.v["density"](d)), atol=1e-5)
+    assert torch.allclose(out_s, s + eq(att.q["semantic"](s), att.k["density"](d), att.v["semantic"](s)), atol=1e-5)
 
 
 def test_label_warp_with_identity_pose_keeps_all_labels():

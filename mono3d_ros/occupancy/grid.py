@@ -150,6 +150,13 @@ def _windows(spec: GridSpec, camera: PinholeCamera, window: int) -> _Windows:
                     torch.from_numpy(index[raster]))
 
 
+def _upsample(values: torch.Tensor, shape: tuple[int, int, int]) -> torch.Tensor:
+    """Flat values of a grid ``shape`` -> flat values of the grid twice as fine (each parent in its 8 children)."""
+    X, Y, Z = shape
+    grid = values.reshape(X, 1, Y, 1, Z, 1).expand(X, 2, Y, 2, Z, 2)
+    return grid.reshape(-1)
+
+
 class GridQuery:
     """Precomputed query layout for one grid and camera; :meth:`__call__` runs it for one encoded image.
 
@@ -170,11 +177,15 @@ class GridQuery:
         self.specs = [GridSpec(spec.origin, spec.voxel_size * 2 ** k, tuple(n // 2 ** k for n in spec.shape),
                                spec.grid_to_camera) for k in range(levels)]
         self.windows = [_windows(s, camera, window) for s in self.specs]
-        self.parents = []  # per level below the coarsest: flat parent id of every voxel of every window
+        self.parents = []     # per level below the coarsest: flat parent id of every voxel of every window
+        self.in_windows = []  # per level below the coarsest: flat bool, voxel belongs to a query window
         for k in range(levels - 1):
             ijk = np.stack(np.unravel_index(self.windows[k].index.numpy(), self.specs[k].shape), axis=-1) // 2
             flat = np.ravel_multi_index(tuple(np.moveaxis(ijk, -1, 0)), self.specs[k + 1].shape)
             self.parents.append(torch.from_numpy(flat))
+            mask = torch.zeros(int(np.prod(self.specs[k].shape)), dtype=torch.bool)
+            mask[self.windows[k].index.reshape(-1)] = True
+            self.in_windows.append(mask)
         self.last_points = 0
 
     @property
@@ -206,10 +217,8 @@ class GridQuery:
             lab = torch.where(density >= threshold, classes.to(torch.int16) + 1, 0).reshape(shape)
             boundary = face_boundary(lab).reshape(-1)
             win, parent = self.windows[k], self.parents[k]
-            fine_d = torch.zeros(int(np.prod(self.specs[k].shape)))
-            fine_c = torch.zeros(len(fine_d), dtype=torch.uint8)
-            fine_d[win.index.reshape(-1)] = density[parent.reshape(-1)]
-            fine_c[win.index.reshape(-1)] = classes[parent.reshape(-1)]
+            fine_d = torch.where(self.in_windows[k], _upsample(density, shape), 0.0)
+            fine_c = torch.where(self.in_windows[k], _upsample(classes, shape), 0)
             rows = torch.nonzero(boundary[parent].any(dim=1)).reshape(-1)
             queried += self._query(model, state, win, rows, fine_d, fine_c)
             density, classes = fine_d, fine_c

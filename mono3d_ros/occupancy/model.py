@@ -64,7 +64,7 @@ class OccupancyNet(nn.Module):
         # channels-first (B, 2h, N): grid_sample's layout, so the sum is over contiguous memory
         feats = sample_features(state.lifted, uv).transpose(1, 2)
         hidden = torch.baddbmm(feats, self.code.weight.expand(B, -1, -1), code.transpose(1, 2))
-        hidden = F.relu(hidden.add_(self.code.bias[:, None])).transpose(1, 2)
+        hidden = hidden.add_(self.code.bias[:, None]).relu_().transpose(1, 2)
         h_d, h_s = hidden.split(self.cfg.hidden, dim=-1)
         if self.attention is not None:
             w = self.cfg.attention_window
