@@ -61,17 +61,18 @@ class OccupancyNet(nn.Module):
         flat = points.reshape(B, R * S, 3)
         uv, z, invalid = project_normalised(flat, state.K_norm)
         code = point_code(uv, z, self.cfg.z_near, self.cfg.z_far, self.cfg.num_freqs, self.cfg.freq_factor)
-        # channels-first (B, 2h, N): grid_sample's layout, so the sum is over contiguous memory
-        feats = sample_features(state.lifted, uv).transpose(1, 2)
-        hidden = torch.baddbmm(feats, self.code.weight.expand(B, -1, -1), code.transpose(1, 2))
-        hidden = hidden.add_(self.code.bias[:, None]).relu_().transpose(1, 2)
+        # points-first (B, N, 2h): each task's half is then a row-strided matrix that the linear layers
+        # below read in place (no copy per task)
+        feats = sample_features(state.lifted, uv)
+        hidden = torch.baddbmm(feats, code, self.code.weight.t().expand(B, -1, -1))
+        hidden = hidden.add_(self.code.bias).relu_()
         h_d, h_s = hidden.split(self.cfg.hidden, dim=-1)
         if self.attention is not None:
             w = self.cfg.attention_window
             if S % w:
                 raise ValueError(f"samples per ray ({S}) must be a multiple of the attention window ({w})")
             shape = (B, R * S // w, w, self.cfg.hidden)
-            h_d, h_s = self.attention(h_d.contiguous().view(shape), h_s.contiguous().view(shape))
+            h_d, h_s = self.attention(h_d.view(shape), h_s.view(shape))
         sigma = F.softplus(self.density_out(h_d)).reshape(B, R, S)
         logits = self.semantic_out(h_s).reshape(B, R, S, self.cfg.num_classes)
         return FieldOutput(sigma, logits, invalid.reshape(B, R, S))
