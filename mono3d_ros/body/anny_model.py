@@ -158,5 +158,5 @@ class AnnyBody(BodyModel):
         S = torch.cat([A, t[..., None]], -1).transpose(-1, -2).reshape(B, -1, 3) @ C.T  # (B, 80, 3), canonical
         joints = ((A @ heads[..., None])[..., 0] + t) @ C.T
         pelvis = joints[:, 0]
-        return BodyOutput(vertices=place(vertex_rows @ S, pelvis, params), joints=place(joints, pelvis, params),
-                          landmarks=place(landmark_rows @ S, pelvis, params))
+        vertices, joints, landmarks = place(pelvis, params, vertex_rows @ S, joints, landmark_rows @ S)
+        return BodyOutput(vertices=vertices, joints=joints, landmarks=landmarks)

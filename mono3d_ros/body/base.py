@@ -161,7 +161,8 @@ class BodyModel(abc.ABC, torch.nn.Module):
         return np.isin(self.part_ids, [PART_ID[p] for p in parts])
 
 
-def place(vertices: torch.Tensor, pelvis: torch.Tensor, params: BodyParams) -> torch.Tensor:
-    """Canonical-frame points (B, N, 3) rotated about the pelvis (B, 3) by ``global_orient``, pelvis moved to transl."""
+def place(pelvis: torch.Tensor, params: BodyParams, *points: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    """Each set of canonical-frame points (B, N, 3) rotated about the pelvis (B, 3) by ``global_orient``, pelvis
+    moved to transl (one rotation matrix for all sets: the body model's forward pass places three)."""
     R = roma.rotvec_to_rotmat(params.global_orient)
-    return torch.einsum("bij,bnj->bni", R, vertices - pelvis[:, None]) + params.transl[:, None]
+    return tuple(torch.einsum("bij,bnj->bni", R, p - pelvis[:, None]) + params.transl[:, None] for p in points)

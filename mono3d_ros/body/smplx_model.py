@@ -92,6 +92,6 @@ class SmplxBody(BodyModel):
                          transl=zeros(B, 3))
         pelvis = out.joints[:, 0]
         vertices = out.vertices if vertex_ids is None else out.vertices[:, vertex_ids]
-        return BodyOutput(vertices=place(vertices, pelvis, params),
-                          joints=place(out.joints[:, self.joint_ids], pelvis, params),
-                          landmarks=place(out.joints[:, self.landmark_ids], pelvis, params))
+        vertices, joints, landmarks = place(pelvis, params, vertices, out.joints[:, self.joint_ids],
+                                            out.joints[:, self.landmark_ids])
+        return BodyOutput(vertices=vertices, joints=joints, landmarks=landmarks)
