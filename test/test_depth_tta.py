@@ -69,7 +69,7 @@ def test_weights_change_and_outputs_are_metric(ckpts):
     results = [tta.process(img, CAM, i * 100_000_000) for i, img in enumerate(frames(3))]
     assert results[0].stats["pair_reset"] == "first frame" and results[0].stats["sources"] == []
     assert results[2].stats["sources"] == [-1] and "loss_selfsup" in results[2].stats
-    assert not torch.equal(flat(tta.student), before_sup)
+    assert not torch.equal(flat(tta.student), before_sup) and tta.rollbacks == 0
     assert not torch.equal(flat(tta.ss_depth), before_ss)
     ema_delta = (flat(tta.teacher) - before_ema).abs().max()
     assert 0 < ema_delta < (flat(tta.student) - before_sup).abs().max()
@@ -123,6 +123,29 @@ def test_guard_rolls_back_non_finite_weights_to_source(ckpts):
     tta.config.adapt = False
     r = tta.process(frames(1)[0], CAM, 0)
     assert "source" in r.stats["rolled_back"] and torch.equal(flat(tta.student), flat(tta.reference))
+
+
+def _median_ratios(tta, imgs):
+    """Per frame: median of the adapted depth over the frozen source model's (scale-aligned, same frame)."""
+    ref = DepthTTA(TTAConfig(adapt=False, camera_height_m=1.5), tta.sup_ckpt)
+    out = []
+    for i, img in enumerate(imgs):
+        r, q = tta.process(img, CAM, i * 100_000_000), ref.process(img, CAM, i * 100_000_000)
+        assert np.isfinite(r.depth[np.isfinite(q.depth)]).all()
+        out.append(float(np.nanmedian(r.depth) / np.nanmedian(q.depth)))
+    return np.array(out)
+
+
+def test_guard_catches_a_collapse_from_the_first_frame(ckpts):
+    """At lr 0.1 the student collapses on the very first frames, before the loss history exists."""
+    sup, ss = ckpts
+    imgs = frames(3)
+    unguarded = DepthTTA(TTAConfig(camera_height_m=1.5, lr=0.1, max_ref_ratio=0), sup, ss)
+    off = _median_ratios(unguarded, imgs)
+    assert unguarded.rollbacks == 0 and ((off < 0.5) | (off > 2)).any()
+    guarded = DepthTTA(TTAConfig(camera_height_m=1.5, lr=0.1), sup, ss)
+    on = _median_ratios(guarded, imgs)
+    assert guarded.rollbacks >= 1 and ((on >= 0.5) & (on <= 2)).all()
 
 
 def test_pairing_resets_on_time_jump_and_drops(ckpts):

@@ -214,7 +214,8 @@ def _ablation(domains: list[Domain], rows: list[str], base: TTAConfig, sup: Dept
             for k in METRIC_NAMES:
                 flat[f"{d.name}.{row}.{k}"] = m[k]
                 flat[f"{d.name}.{row}.{k}_median_scaled"] = mm[k]
-            print(f"  {d.name} {row}: abs_rel {m['abs_rel']:.4f}", flush=True)
+            flat[f"{d.name}.{row}.rollbacks"] = tta.rollbacks
+            print(f"  {d.name} {row}: abs_rel {m['abs_rel']:.4f}, guard rollbacks {tta.rollbacks}", flush=True)
     checks = []
     for d in domains:
         got = {r["row"]: r["abs_rel"] for r in table if r["domain"] == d.name}

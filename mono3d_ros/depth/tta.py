@@ -28,8 +28,11 @@ PSP head, but in a ResNet with BN everywhere it made the model forget the source
 source absRel 0.1936 -> 0.2868, docs/depth_results.md).
 
 Every component is a :class:`TTAConfig` switch, so each ablation row is this one code path.  A divergence guard
-rolls the student back to its EMA teacher (or the source weights) on a non-finite or exploding loss and says
-so in the frame's stats.
+rolls the student back to its EMA teacher (or the source weights) and says so in the frame's stats: on a
+non-finite or exploding loss (judged once 10 losses are known), and, from the first frame on, when the adapted
+prediction's median depth leaves ``[1/r, r]`` times the frozen regularisation branch's on the same frame
+(``max_ref_ratio``; a collapse at a high learning rate drives every loss up together, so the loss history
+alone never flags it).  If the EMA teacher fails the same check, the source weights are restored.
 """
 from __future__ import annotations
 
@@ -79,6 +82,7 @@ class TTAConfig:
     max_gap_s: float = 1.0                 # a larger or negative time step resets the frame pair
     drop_factor: float = 2.5               # a step > drop_factor x median step counts as dropped frames
     explode_factor: float = 20.0           # loss > explode_factor x median recent loss -> roll back
+    max_ref_ratio: float = 2.0             # median depth / frozen model's outside [1/r, r] -> roll back (0: off)
     rollback_to: str = "ema"               # "ema" (falls back to source when EMA is off) or "source"
     device: str = "cpu"
     channels_last: bool = False            # NHWC tensors: ~20 % less CPU for the lite model at 320x96, but
@@ -91,6 +95,8 @@ class TTAConfig:
             raise UserError(f"rollback_to must be 'ema' or 'source', got {self.rollback_to!r}")
         if self.steps < 0 or self.lr < 0 or not 0 <= self.ema_decay <= 1:
             raise UserError("steps and lr must be >= 0 and ema_decay in [0, 1]")
+        if self.max_ref_ratio != 0 and self.max_ref_ratio <= 1:
+            raise UserError(f"max_ref_ratio must be > 1 (or 0: off), got {self.max_ref_ratio}")
 
 
 @dataclass
@@ -282,22 +288,39 @@ class DepthTTA:
         c = self.config
         t0 = time.perf_counter()
         stats = dict(stats, frame=self.frames_adapted, sources=sorted(sources))
+        d_ref = None
         if c.adapt and c.steps > 0:
             if self.ss_depth is not None and c.adapt_selfsup and sources:
                 self._adapt_selfsup(frame, sources, stats)
             if c.selfsup_pseudo or c.reg_pseudo:
-                self._adapt_supervised(frame.x, stats)
+                d_ref = self._adapt_supervised(frame.x, stats)
             self.frames_adapted += 1
         with torch.no_grad():
             depth = self.student.eval().predict(frame.x)
-            if not torch.isfinite(depth).all():
-                self._rollback(stats, "non-finite prediction")
+            why = self._implausible(depth, d_ref)
+            if why:
+                self._rollback(stats, why)
                 depth = self.student.eval().predict(frame.x)
+                why = self._implausible(depth, d_ref)
+                if why:  # the EMA teacher has drifted as well
+                    self._rollback(stats, why, to_source=True)
+                    depth = self.student.eval().predict(frame.x)
         stats["time_ms"] = (time.perf_counter() - t0) * 1e3
         depth_np = depth[0, 0].cpu().numpy().astype(np.float32)
         if c.output_resolution == "network":
             return DepthResult(depth_np, frame.plan.net_camera, frame.stamp_ns, stats)
         return DepthResult(frame.plan.depth_to_image(depth_np), frame.plan.camera, frame.stamp_ns, stats)
+
+    def _implausible(self, depth: torch.Tensor, d_ref: torch.Tensor | None) -> str:
+        """Why the student's prediction is not to be trusted ('' if it is); ``d_ref``: the frozen model's."""
+        if not torch.isfinite(depth).all():
+            return "non-finite prediction"
+        r = self.config.max_ref_ratio
+        if d_ref is None or r == 0:
+            return ""
+        valid = d_ref > 1e-3
+        ratio = float(depth[valid].median() / d_ref[valid].median()) if valid.any() else 1.0
+        return "" if 1 / r <= ratio <= r else f"median depth {ratio:.3g}x the frozen model's"
 
     def _train_mode(self, *nets: torch.nn.Module) -> None:
         for net in nets:
@@ -326,7 +349,8 @@ class DepthTTA:
         self.ss_depth.eval()
         self.ss_pose.eval()
 
-    def _pseudo_labels(self, x: torch.Tensor, stats: dict) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    def _pseudo_labels(self, x: torch.Tensor, stats: dict
+                       ) -> tuple[list[tuple[torch.Tensor, torch.Tensor]], torch.Tensor]:
         c = self.config
         with torch.no_grad():
             d_teacher = (self.teacher if c.ema else self.student.eval()).predict(x)
@@ -344,11 +368,12 @@ class DepthTTA:
             reg_mask &= d_ref > c.min_label_depth_m
             labels.append((d_ref.clamp(1e-3, max_depth), reg_mask))
             stats["mask_reg"] = float(reg_mask.float().mean())
-        return labels
+        return labels, d_ref
 
-    def _adapt_supervised(self, x: torch.Tensor, stats: dict) -> None:
+    def _adapt_supervised(self, x: torch.Tensor, stats: dict) -> torch.Tensor:
+        """Update the student on this frame's pseudo labels; returns the frozen model's depth for the guard."""
         c = self.config
-        labels = self._pseudo_labels(x, stats)
+        labels, d_ref = self._pseudo_labels(x, stats)
         for _ in range(c.steps):
             self._train_mode(self.student)
             pred = self.student.predict(x)
@@ -366,14 +391,19 @@ class DepthTTA:
                 ema_update(self.teacher, self.student, c.ema_decay)
             stats["loss_sup"] = value
         self.student.eval()
+        return d_ref
 
-    def _rollback(self, stats: dict, why: str) -> None:
-        """Divergence guard: student <- EMA teacher (if finite and chosen) or source weights; fresh optimiser."""
+    def _rollback(self, stats: dict, why: str, to_source: bool = False) -> None:
+        """Divergence guard: student <- EMA teacher (if finite and chosen) or source weights; fresh optimiser.
+
+        The loss history is cleared: losses of a collapsing student would blunt the explosion test."""
         c = self.config
-        use_ema = c.ema and c.rollback_to == "ema" and all(torch.isfinite(p).all() for p in self.teacher.parameters())
+        use_ema = not to_source and c.ema and c.rollback_to == "ema" \
+            and all(torch.isfinite(p).all() for p in self.teacher.parameters())
         self.student.load_state_dict((self.teacher if use_ema else self.reference).state_dict())
         if not use_ema:
             self.teacher.load_state_dict(self.reference.state_dict())
         self.opt_sup = torch.optim.Adam(self.student.parameters(), lr=c.lr)
+        self._losses.clear()
         self.rollbacks += 1
         stats["rolled_back"] = f"{'ema' if use_ema else 'source'} ({why})"
