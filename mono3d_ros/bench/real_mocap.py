@@ -54,7 +54,6 @@ def render_overlay(rgb: np.ndarray, camera: PinholeCamera, meshes: list[tuple[np
                    annotated: np.ndarray, fitted: np.ndarray, width: int) -> np.ndarray:
     """RGB image: each mesh (camera-frame vertices, faces) ray-cast and shaded by |cos|, keypoints on top."""
     import trimesh
-    from trimesh.ray.ray_pyembree import RayMeshIntersector
 
     from mono3d_ros.sim.render import camera_rays
 
@@ -64,8 +63,7 @@ def render_overlay(rgb: np.ndarray, camera: PinholeCamera, meshes: list[tuple[np
     nearest = np.full(len(dirs), np.inf)
     for p, (vertices, faces) in enumerate(meshes):
         mesh = trimesh.Trimesh(vertices, faces, process=False)
-        locations, rays, tri = RayMeshIntersector(mesh).intersects_location(
-            np.zeros_like(dirs), dirs, multiple_hits=False)
+        locations, rays, tri = mesh.ray.intersects_location(np.zeros_like(dirs), dirs, multiple_hits=False)
         dist = np.linalg.norm(locations, axis=1)
         front = dist < nearest[rays]
         rays, tri, dist = rays[front], tri[front], dist[front]

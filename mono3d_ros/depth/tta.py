@@ -297,14 +297,12 @@ class DepthTTA:
             self.frames_adapted += 1
         with torch.no_grad():
             depth = self.student.eval().predict(frame.x)
-            why = self._implausible(depth, d_ref)
-            if why:
-                self._rollback(stats, why)
-                depth = self.student.eval().predict(frame.x)
+            for to_source in (False, True):  # the EMA teacher first; the source if the teacher drifted as well
                 why = self._implausible(depth, d_ref)
-                if why:  # the EMA teacher has drifted as well
-                    self._rollback(stats, why, to_source=True)
-                    depth = self.student.eval().predict(frame.x)
+                if not why:
+                    break
+                self._rollback(stats, why, to_source=to_source)
+                depth = self.student.eval().predict(frame.x)
         stats["time_ms"] = (time.perf_counter() - t0) * 1e3
         depth_np = depth[0, 0].cpu().numpy().astype(np.float32)
         if c.output_resolution == "network":
