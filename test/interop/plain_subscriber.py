@@ -5,7 +5,9 @@ conventions documented in the README from the messages alone, then writes a JSON
     python plain_subscriber.py --out verdict.json --input /a/image_raw --input /b/image_raw [--timeout 120]
 
 ``--input``: the camera image topics the nodes are fed from (header passthrough: every output stamp and
-frame_id must be those of an input image).  The latched ``/mocap_node/scene_mesh`` (the deformed scene) is
+frame_id must be those of an input image); ``--input-stamps FILE``: optionally, a JSON list of ``[stamp_ns,
+frame_id]`` of every image sent (read from the bags by the caller), so that an input this subscriber lost to
+DDS matching still counts as sent.  The latched ``/mocap_node/scene_mesh`` (the deformed scene) is
 published only when the scene deforms, so it is required once mocap_node reports ``deformed_vertices`` > 0
 on /diagnostics, and checked whenever it arrives.  Prints ``ready`` once every output topic has a publisher and
 subscribes before that, so lazy nodes work; exits when every topic has delivered or after ``--timeout``.
@@ -55,6 +57,7 @@ class Checker:
 
     def __init__(self) -> None:
         self.inputs: dict[int, str] = {}  # image stamp -> frame_id
+        self.inputs_seen = 0  # input images this subscriber received itself
         self.received: dict[str, int] = defaultdict(int)
         self.errors: dict[str, list[str]] = defaultdict(list)
         self.depth_sizes: dict[int, tuple[int, int]] = {}
@@ -222,7 +225,7 @@ class Checker:
         for node in set(NODES) - self.diagnosed:
             self.error("/diagnostics", f"no status from {node}")
         missing = [t for t in self.expected() if not self.received[t]]
-        return {"inputs": len(self.inputs), "received": dict(self.received), "errors": dict(self.errors),
+        return {"inputs": len(self.inputs), "inputs_seen": self.inputs_seen, "received": dict(self.received), "errors": dict(self.errors),
                 "missing": missing, "deformed_vertices": self.deformed_vertices,
                 "ok": not missing and not any(self.errors.values())}
 
@@ -241,14 +244,19 @@ def main() -> int:
     parser.add_argument("--input", action="append", required=True, help="camera image topic the nodes get")
     parser.add_argument("--timeout", type=float, default=120.0, help="seconds to wait for the publishers, "
                         "then again for the messages")
+    parser.add_argument("--input-stamps", help="JSON list of [stamp_ns, frame_id] of every image sent")
     args = parser.parse_args()
     rclpy.init()
     node = rclpy.create_node("plain_interop_subscriber")
     checker = Checker()
+    if args.input_stamps:
+        with open(args.input_stamps) as f:
+            checker.inputs.update((int(stamp), frame_id) for stamp, frame_id in json.load(f))
     keep_all = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 
     def on_input(msg: Image) -> None:
         checker.inputs[stamp_ns(msg.header)] = msg.header.frame_id
+        checker.inputs_seen += 1
         waiting, checker.deferred = checker.deferred, []
         for topic, queued in waiting:  # outputs that beat their input through DDS
             on_output(topic, queued)
