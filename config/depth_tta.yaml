@@ -14,7 +14,7 @@ depth_tta_node:
     lazy: true                    # no work while no output has a subscriber
     qos_depth: 5                  # history depth of the reliable outputs
     diagnostics_period_s: 1.0     # /diagnostics period
-    log_throttle_s: 10.0          # a bad-input cause is logged at most once per this many seconds
+    log_throttle_s: 10.0          # a bad-input cause or algorithm warning is logged at most once per this many seconds
     max_image_pixels: 16777216    # larger images are skipped (image_too_large)
     # --- depth_tta_node ---
     checkpoint: ""                # supervised depth checkpoint ("" = the shipped lite model)

@@ -7,6 +7,7 @@ parameters A and B) before a 16-bit PNG; 32FC1 depth is stored as inverse depth 
 """
 from __future__ import annotations
 
+import io
 import threading
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -14,6 +15,7 @@ from typing import Any, Iterator
 
 import cv2
 import numpy as np
+from PIL import Image, UnidentifiedImageError
 
 from msg_adapters.buffers import byte_view
 from msg_adapters.factory import make
@@ -65,6 +67,17 @@ def compressed_to_numpy(msg: Any) -> tuple[np.ndarray, str]:
     if form.encoding is None:
         return decoded, _decoded_encoding(decoded)
     return _convert_decoded(decoded, form.encoding), form.encoding
+
+
+def compressed_size(msg: Any) -> tuple[int, int]:
+    """(width, height) of a ``compressed`` CompressedImage from its codec header alone, without decoding.
+
+    Lets a receiver refuse a huge image (a small PNG can hold gigapixels) before allocating its pixels."""
+    try:
+        with Image.open(io.BytesIO(bytes(byte_view(msg.data)))) as image:
+            return image.size
+    except (UnidentifiedImageError, OSError, ValueError) as exc:
+        raise ValueError(f"compressed image header cannot be read: {exc}") from None
 
 
 def compressed_to_rgb8(msg: Any) -> np.ndarray:

@@ -16,8 +16,8 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from msg_adapters.camera_info import camera_info_to_camera, camera_to_camera_info
-from msg_adapters.compressed import (compressed_depth_to_metres, compressed_to_numpy, depth_to_compressed_depth,
-                                     numpy_to_compressed)
+from msg_adapters.compressed import (compressed_depth_to_metres, compressed_size, compressed_to_numpy,
+                                     depth_to_compressed_depth, numpy_to_compressed)
 from msg_adapters.header import make_header, ns_to_stamp, stamp_to_ns
 from msg_adapters.image import (image_to_depth, image_to_numpy, image_to_rgb8, numpy_to_image, pixel_format)
 from msg_adapters.keypoints import keypoints_to_pointcloud2, pointcloud2_to_keypoints
@@ -208,7 +208,9 @@ def test_png_compressed_round_trips(encoding: str, height: int, width: int, seed
     pixels = np.random.default_rng(seed).integers(0, info.max, size=shape, dtype=dtype, endpoint=True)
     if channels == 4:
         pixels[..., 3] = info.max  # the compressed transport drops alpha
-    decoded, decoded_encoding = compressed_to_numpy(numpy_to_compressed(pixels, encoding, codec="png"))
+    msg = numpy_to_compressed(pixels, encoding, codec="png")
+    assert compressed_size(msg) == (width, height)
+    decoded, decoded_encoding = compressed_to_numpy(msg)
     assert decoded_encoding == encoding and same_bits(decoded, pixels)
 
 
@@ -246,6 +248,7 @@ def compressed_messages(draw: st.DrawFn) -> SimpleNamespace:
 def test_garbage_compressed_raises_value_error_only(msg: SimpleNamespace) -> None:
     raises_only_value_error(compressed_to_numpy, msg)
     raises_only_value_error(compressed_depth_to_metres, msg)
+    raises_only_value_error(compressed_size, msg)
 
 
 JSON = st.recursive(st.none() | st.booleans() | st.floats() | st.integers() | st.text(max_size=5),

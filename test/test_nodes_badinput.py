@@ -13,7 +13,7 @@ import pytest
 
 from msg_adapters.header import make_header, stamp_to_ns
 from msg_adapters.keypoints import keypoints_to_pointcloud2
-from test_nodes_integration import (PERIOD, REMAP, START, _frame, bad_input_messages, listener,  # noqa: F401
+from test_nodes_integration import (IMAGE, PERIOD, REMAP, START, _frame, bad_input_messages, listener,  # noqa: F401
                                     replay, start_node)
 
 pytestmark = pytest.mark.timeout(120)
@@ -189,3 +189,36 @@ def test_looping_replay_with_clock_bag_time_jumps_back(bag_factory, start_mono3d
     assert START <= diag_stamp <= START + 10 * PERIOD  # bag time, also after it went back
     assert node.proc.poll() is None
     assert node.stop() == 0 and "Traceback" not in node.output
+
+
+def test_huge_images_at_the_default_pixel_limit(bag_factory, run_mono3d, listener, start_node):
+    """A truly huge image against the default ``max_image_pixels`` (16.7 Mpx): a 4097 x 4097 PNG is ~17 KB
+    on the wire (so DDS delivers it), 16.8 Mpx decoded.  The node refuses it from the PNG header, before
+    decoding, and publishes the good frames around it.  A raw image that large (16.8 MB) is checked at
+    the decoder in `test_nodes_outputs.py`: best-effort DDS may drop such a message on a loaded machine."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import PointCloud2
+
+    from msg_adapters.compressed import numpy_to_compressed
+
+    def compressed(i: int, pixels: np.ndarray) -> list:
+        header = make_header(START + i * PERIOD, "camera_optical_frame", "rosbags")
+        image = numpy_to_compressed(pixels, "mono8" if pixels.ndim == 2 else "rgb8", header, "png", flavor="rosbags")
+        return [(f"{IMAGE}/compressed", stamp, msg) if topic == IMAGE else (topic, stamp, msg)
+                for topic, stamp, msg in _frame(i, image)]
+
+    small = lambda i: np.full((24, 32, 3), 10 * i, np.uint8)  # noqa: E731  (the size of _frame's CameraInfo)
+    messages = [m for i in range(3) for m in compressed(i, small(i))] + compressed(3, np.zeros((4097, 4097), np.uint8)) \
+        + [m for i in range(4, 7) for m in compressed(i, small(i))]
+    listener.subscribe(PointCloud2, "/occupancy_node/voxels")
+    listener.subscribe(DiagnosticArray, "/diagnostics")
+    node = start_node("occupancy_node", *REMAP, "-p", f"algorithm:={PLUGINS}:tiny_occupancy",
+                      "-p", "image_transport:=compressed")
+    listener.wait_for_publisher("/occupancy_node/voxels")
+    replay(run_mono3d, bag_factory(messages))
+    assert listener.wait_for(lambda: _diag(listener, "occupancy_node").get("skipped_image_too_large") == "1"
+                             and any(stamp_to_ns(m.header.stamp) > START + 3 * PERIOD
+                                     for m in listener.messages["/occupancy_node/voxels"])), \
+        _diag(listener, "occupancy_node")
+    assert node.stop() == 0 and "Traceback" not in node.output
+    _one_clear_line(node.output, "image 4097x4097 exceeds max_image_pixels=16777216")

@@ -171,3 +171,20 @@ def test_algorithm_and_conversion_failures_skip_the_frame_only(make_node):
     snap = node._stats.snapshot()
     assert snap["skipped_algorithm_error"] == 1 and snap["skipped_output_error"] == 1
     assert snap["frames_processed"] == 1 and snap["frames_published"] == 1
+
+
+def test_huge_images_are_refused_before_decoding_at_the_default_limit(monkeypatch):
+    """16.8 Mpx against the default 16.7 Mpx: raw (a real 16.8 MB message) and PNG (refused from its header)."""
+    from mono3d_ros.nodes.base import COMMON_PARAMETERS
+    from msg_adapters.compressed import numpy_to_compressed
+
+    limit = next(p.default for p in COMMON_PARAMETERS if p.name == "max_image_pixels")
+    huge = np.zeros((4097, 4097), np.uint8)
+    with pytest.raises(BadInput, match="image 4097x4097 exceeds max_image_pixels=16777216"):
+        inputs.decode_image(numpy_to_image(huge, "mono8", HEADER), limit)
+    png = numpy_to_compressed(huge, "mono8", HEADER, codec="png")
+    assert len(png.data) < 100_000  # a small message that decodes to 16.8 Mpx
+    monkeypatch.setattr(inputs, "compressed_to_rgb8", lambda msg: pytest.fail("decoded a huge image"))
+    with pytest.raises(BadInput, match="image 4097x4097 exceeds") as bad:
+        inputs.decode_image(png, limit)
+    assert bad.value.cause == "image_too_large"

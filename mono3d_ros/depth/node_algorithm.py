@@ -50,7 +50,10 @@ class DepthTTAAlgorithm:
         if self.publish_points:
             xyz = result.camera.backproject(np.nan_to_num(result.depth, nan=0.0)).reshape(-1, 3)
             points = xyz[np.isfinite(result.depth).ravel()].astype(np.float32)
-        return DepthResult(result.depth, result.camera, points)
+        guard = [f"divergence guard: {what} weights rolled back to {result.stats[key]}"
+                 for key, what in (("selfsup_rolled_back", "self-supervised"), ("rolled_back", "depth"))
+                 if key in result.stats]
+        return DepthResult(result.depth, result.camera, points, tuple(guard))
 
     def diagnostics(self) -> Mapping[str, Any]:
         s = self.last_stats

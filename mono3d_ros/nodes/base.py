@@ -127,7 +127,7 @@ COMMON_PARAMETERS: tuple[Param, ...] = (
     Param("lazy", True, "do no work while no output topic has a subscriber"),
     Param("qos_depth", 5, "history depth of the reliable output topics"),
     Param("diagnostics_period_s", 1.0, "period of the /diagnostics status"),
-    Param("log_throttle_s", 10.0, "a bad-input cause is logged at most once per this many seconds"),
+    Param("log_throttle_s", 10.0, "a bad-input cause or algorithm warning is logged at most once per this many seconds"),
     Param("max_image_pixels", 16_777_216, "larger images are skipped (image_too_large): bounded memory, latency"),
 )
 
@@ -348,15 +348,20 @@ class PerceptionNode(Node):
             if name in self._outputs and msg is not None:
                 self._outputs[name].publish(msg)
         self._stats.frame_processed(paired.arrival_s, published=bool(messages))
+        for text in getattr(result, "warnings", ()):
+            self._warn("algorithm", text)
 
     def _skip(self, cause: str, message: str) -> None:
         """Count a skipped frame; log its cause once, then at most once per ``log_throttle_s``."""
         self._stats.frame_skipped(cause)
         self._last_skip = cause
-        if cause not in self._bad_loggers:  # one child logger per cause: rclpy throttles per logger
-            self._bad_loggers[cause] = self.get_logger().get_child(cause)
-        self._bad_loggers[cause].warning(f"skipping frame ({cause}): {message}",
-                                         throttle_duration_sec=self.params["log_throttle_s"])
+        self._warn(cause, f"skipping frame ({cause}): {message}")
+
+    def _warn(self, key: str, text: str) -> None:
+        """Log ``text`` once, then at most once per ``log_throttle_s`` for the same ``key``."""
+        if key not in self._bad_loggers:  # one child logger per key: rclpy throttles per logger
+            self._bad_loggers[key] = self.get_logger().get_child(key)
+        self._bad_loggers[key].warning(text, throttle_duration_sec=self.params["log_throttle_s"])
 
     # ---- diagnostics -------------------------------------------------------------------------------
 

@@ -4,6 +4,8 @@ A node decodes and checks each paired input into a :class:`Frame` and calls ``al
 on its worker thread.  The algorithm returns a node-specific result object (see the ``*Result`` classes:
 any object with those attributes will do) or ``None`` when it has nothing to publish for this frame.
 The node converts the result to messages with the adapters and publishes them with the input's header.
+A result may carry ``warnings`` (one line each: what the algorithm did about this frame that an operator
+should know, e.g. a divergence-guard rollback); the node logs them, rate-limited like bad-input causes.
 """
 from __future__ import annotations
 
@@ -73,6 +75,7 @@ class DepthResult:
     depth: np.ndarray
     camera: PinholeCamera
     points: np.ndarray | None = None
+    warnings: tuple[str, ...] = ()
 
 
 @dataclass

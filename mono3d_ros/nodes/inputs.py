@@ -13,7 +13,7 @@ from mono3d_ros.camera import PinholeCamera
 from mono3d_ros.nodes.contract import BadInput, Frame
 from mono3d_ros.nodes.sync import CAMERA_INFO, IMAGE, Paired
 from msg_adapters.camera_info import camera_info_to_camera
-from msg_adapters.compressed import compressed_to_rgb8
+from msg_adapters.compressed import compressed_size, compressed_to_rgb8
 from msg_adapters.header import stamp_to_ns
 from msg_adapters.image import image_to_numpy, pixel_format, to_rgb8
 from msg_adapters.keypoints import pointcloud2_to_keypoints
@@ -35,18 +35,19 @@ def decode(paired: Paired, extra_kinds: Mapping[str, str], params: Mapping[str, 
 
 def decode_image(msg: Any, max_pixels: int) -> np.ndarray:
     """H x W x 3 uint8 RGB of a sensor_msgs/Image or CompressedImage of at most ``max_pixels`` pixels."""
-    rgb = _raw_rgb(msg, max_pixels) if hasattr(msg, "encoding") else _compressed_rgb(msg)
-    if rgb.shape[0] * rgb.shape[1] > max_pixels:  # a compressed image's size is known only now
-        raise BadInput("image_too_large",
-                       f"image {rgb.shape[1]}x{rgb.shape[0]} exceeds max_image_pixels={max_pixels}")
-    return rgb
+    return _raw_rgb(msg, max_pixels) if hasattr(msg, "encoding") else _compressed_rgb(msg, max_pixels)
+
+
+def _check_size(width: int, height: int, max_pixels: int) -> None:
+    """Refuse a huge image before its pixels are touched or decoded."""
+    if width * height > max_pixels:
+        raise BadInput("image_too_large", f"image {width}x{height} exceeds max_image_pixels={max_pixels}")
 
 
 def _raw_rgb(msg: Any, max_pixels: int) -> np.ndarray:
     if int(msg.width) == 0 or int(msg.height) == 0:
         raise BadInput("empty_image", f"image is empty ({msg.width}x{msg.height})")
-    if int(msg.width) * int(msg.height) > max_pixels:
-        raise BadInput("image_too_large", f"image {msg.width}x{msg.height} exceeds max_image_pixels={max_pixels}")
+    _check_size(int(msg.width), int(msg.height), max_pixels)
     try:
         dtype, _ = pixel_format(msg.encoding)
     except ValueError:
@@ -63,10 +64,11 @@ def _raw_rgb(msg: Any, max_pixels: int) -> np.ndarray:
         raise BadInput("encoding", f"image encoding {msg.encoding!r} is not a colour or mono image") from None
 
 
-def _compressed_rgb(msg: Any) -> np.ndarray:
+def _compressed_rgb(msg: Any, max_pixels: int) -> np.ndarray:
     if len(msg.data) == 0:
         raise BadInput("empty_image", "compressed image has no data")
     try:
+        _check_size(*compressed_size(msg), max_pixels)
         return compressed_to_rgb8(msg)
     except ValueError as exc:
         raise BadInput("bad_image", f"compressed image cannot be decoded: {exc}") from None
