@@ -9,7 +9,16 @@ import torch
 
 from mono3d_ros.depth.layers import SSIM, Warp, disp_to_depth, transformation_from_parameters
 from mono3d_ros.depth.losses import edge_aware_smoothness, min_reprojection, photometric_error, silog_loss
-from mono3d_ros.depth.metrics import MetricMean, evaluate_depth
+from mono3d_ros.depth.metrics import MetricMean, depth_profile, evaluate_depth
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_torch_thread():
+    """One torch thread, as ``mono3d train``/``bench`` use: two OpenMP threads crawl on a loaded 2-core machine."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
 
 
 def K_of(f: float, w: int, h: int) -> torch.Tensor:
@@ -111,3 +120,89 @@ def test_metrics_hand_values_and_median_scaling():
     mean.add({"abs_rel": 0.4})
     mean.add(None)
     assert mean.mean()["abs_rel"] == pytest.approx(0.3) and mean.skipped == 1
+
+
+# --- the self-supervised objective on a simulated drive with ground-truth depth and poses -----------------------
+
+class _FixedDepth(torch.nn.Module):
+    """Depth net stand-in that outputs a given depth map (through the disparity head's own sigmoid mapping)."""
+
+    def __init__(self, depth: torch.Tensor, min_depth: float = 0.1, max_depth: float = 100.0) -> None:
+        super().__init__()
+        self.range = (min_depth, max_depth)
+        d = depth.clamp(min_depth, max_depth)
+        self.sigmoid = (1 / d - 1 / max_depth) / (1 / min_depth - 1 / max_depth)
+
+    def forward(self, image: torch.Tensor) -> dict[int, torch.Tensor]:
+        return {0: self.sigmoid}
+
+    def to_depth(self, sigmoid: torch.Tensor) -> torch.Tensor:
+        return disp_to_depth(sigmoid, *self.range)[1]
+
+
+class _OraclePose(torch.nn.Module):
+    """Pose net stand-in: for frames (first, second) of the drive the ground-truth motion taking points from the
+    first camera into the second (``inv(T_world_second) @ T_world_first``), as axis-angle + translation through
+    :func:`transformation_from_parameters` (so its ``invert`` is the one under test).  ``flipped`` returns the
+    inverse motion instead: the wrong convention, which the test must be able to see."""
+
+    def __init__(self, images: list[torch.Tensor], T_world_cam: list[np.ndarray], flipped: bool = False) -> None:
+        super().__init__()
+        self.images, self.T_world_cam, self.flipped = images, T_world_cam, flipped
+
+    def _index(self, image: torch.Tensor) -> int:
+        return next(i for i, im in enumerate(self.images) if torch.equal(im, image))
+
+    def forward(self, first: torch.Tensor, second: torch.Tensor, invert: bool = False) -> torch.Tensor:
+        from scipy.spatial.transform import Rotation
+
+        i, j = self._index(first), self._index(second)
+        T = np.linalg.inv(self.T_world_cam[j]) @ self.T_world_cam[i]
+        if self.flipped:
+            T = np.linalg.inv(T)
+        aa = torch.tensor(Rotation.from_matrix(T[:3, :3]).as_rotvec(), dtype=torch.float32)[None]
+        t = torch.tensor(T[:3, 3], dtype=torch.float32)[None]
+        return transformation_from_parameters(aa, t, invert)
+
+
+@pytest.fixture(scope="module")
+def sim_triplet():
+    from mono3d_ros.sim.driving import DriveSimulator
+    from mono3d_ros.sim.presets import make_preset
+
+    sim = DriveSimulator(make_preset("source", width=160, height=48, seed=5), frames=3, camera_names=("camera",),
+                         lidar=False)
+    views = [f.cameras["camera"] for f in sim]
+    images = [torch.from_numpy(v.rgb).permute(2, 0, 1)[None].float() / 255.0 for v in views]
+    depth = torch.from_numpy(np.nan_to_num(views[1].depth, nan=100.0)).float()[None, None]  # sky: far
+    K = torch.tensor(views[1].camera.K, dtype=torch.float32)[None]
+    return images, depth, K, [v.T_world_cam for v in views]
+
+
+def test_photometric_objective_prefers_ground_truth_depth_and_pose(sim_triplet):
+    """GT depth + GT motion (pose net called as selfsup.py calls it: temporal order, past pair inverted) must
+    reconstruct the target clearly better than a constant or a 10x too small depth, and better than the same
+    GT motion in the opposite convention: a convention bug between pose net and warp would fail this."""
+    from mono3d_ros.depth.selfsup import PhotometricObjective
+
+    images, depth, K, poses = sim_triplet
+    H, W = depth.shape[-2:]
+    objective = PhotometricObjective(H, W, smoothness=0.0, automask=False)
+
+    def photometric(d: torch.Tensor, flipped: bool = False) -> float:
+        _, stats = objective(_FixedDepth(d), _OraclePose(images, poses, flipped), images[1],
+                             {-1: images[0], 1: images[2]}, K)
+        return stats["photometric"]
+
+    gt = photometric(depth)
+    assert gt < 0.8 * photometric(torch.full_like(depth, 10.0))
+    assert gt < 0.8 * photometric(depth / 10)
+    assert gt < 0.8 * photometric(depth, flipped=True)
+
+
+def test_depth_profile_rows_and_percentiles():
+    rows = np.array([20.0, 10.0, 5.0, 0.1])[None, :, None] * np.ones((2, 1, 3))   # far top, floor bottom
+    p = depth_profile(rows)
+    assert (p["row_top"], p["row_mid"], p["row_bottom"]) == (20.0, 5.0, 0.1)
+    assert p["depth_p50"] == pytest.approx(7.5)
+    assert p["depth_p1"] == pytest.approx(0.1) and p["depth_p99"] == pytest.approx(20.0)

@@ -15,6 +15,15 @@ from mono3d_ros.sim.kitti_format import format_calib, write_depth_png, write_rgb
 W, H, F = 128, 64, 60.0
 
 
+@pytest.fixture(autouse=True, scope="module")
+def one_torch_thread():
+    """One torch thread, as ``mono3d train``/``bench`` use: two OpenMP threads crawl on a loaded 2-core machine."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 def write_drive(root, frames=6, depth_m=10.0):
     date = root / "2000_01_01"
     drive = date / "2000_01_01_drive_0000_sync"
@@ -83,3 +92,63 @@ def test_user_errors(tmp_path):
     with pytest.raises(UserError, match="neighbours"):
         train.run(parse("--mode", "selfsupervised", "--data", str(data), "--out", str(tmp_path / "x.pt"),
                         "--width", str(W), "--height", str(H), "--no-progress"))
+
+
+def test_anchor_pulls_a_constant_depth_net_towards_the_teacher():
+    """``PhotometricObjective(anchor_weight > 0)``: a disparity net that starts at one depth everywhere learns the
+    teacher's near-to-far ramp; with the weight 0 the same steps leave it far from the ramp."""
+    from mono3d_ros.depth.model import DepthNet, PoseNet, architecture
+    from mono3d_ros.depth.selfsup import PhotometricObjective
+
+    torch.manual_seed(0)
+    h, w = 64, 64
+    image = torch.rand(1, 3, h, w)
+    teacher = torch.linspace(30.0, 3.0, h).view(1, 1, h, 1).expand(1, 1, h, w)   # far at the top, near below
+    K = torch.tensor([[[30.0, 0, (w - 1) / 2], [0, 30.0, (h - 1) / 2], [0, 0, 1]]])
+
+    def log_error(weight: float) -> tuple[float, float]:
+        arch = architecture("lite", "disparity")
+        net, pose = DepthNet(arch), PoseNet(arch)
+        for head in net.depth.decoder[10:]:           # every scale outputs the same 5 m everywhere
+            torch.nn.init.zeros_(head.conv.weight)
+            torch.nn.init.constant_(head.conv.bias, float(torch.logit(torch.tensor((1 / 5 - 0.01) / 9.99))))
+        objective = PhotometricObjective(h, w, anchor_weight=weight)
+        opt = torch.optim.Adam(list(net.parameters()) + list(pose.parameters()), lr=1e-3)
+
+        def error() -> float:
+            with torch.no_grad():
+                return float((net.eval().predict(image).log() - teacher.log()).abs().mean())
+
+        before = error()
+        for _ in range(30):
+            net.train()
+            loss, stats = objective(net, pose, image, {1: image.flip(-1)}, K, teacher)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        assert ("anchor" in stats) == (weight > 0)
+        return before, error()
+
+    before, anchored = log_error(1.0)
+    _, free = log_error(0.0)
+    assert before > 0.5                             # the constant 5 m is far from the 3..30 m ramp
+    assert anchored < 0.3 * before and anchored < 0.3 * free
+
+
+def test_distill_option(tmp_path, capsys):
+    data = write_drive(tmp_path / "data", frames=4)
+    sup, ss = tmp_path / "sup.pt", tmp_path / "ss.pt"
+    train.run(parse("--mode", "supervised", "--data", str(data), "--out", str(sup), "--width", str(W),
+                    "--height", str(H), "--epochs", "1", "--no-progress"))
+    common = ["--mode", "selfsupervised", "--data", str(data), "--val", str(data), "--width", str(W),
+              "--height", str(H), "--epochs", "1", "--batch-size", "2", "--no-progress"]
+    assert train.run(parse(*common, "--out", str(ss), "--distill", str(sup), "--distill-weight", "0.5")) == 0
+    ckpt = load_checkpoint(ss)
+    assert "--distill" in ckpt.training_command and "--distill-weight 0.5" in ckpt.training_command
+    assert {"row_top", "row_mid", "row_bottom", "depth_p1"} <= set(ckpt.extra["val"])
+    assert "row_bottom=" in capsys.readouterr().out
+    with pytest.raises(UserError, match="metric-head"):
+        train.run(parse(*common, "--out", str(tmp_path / "x.pt"), "--distill", str(ss)))
+    with pytest.raises(UserError, match="selfsupervised"):
+        train.run(parse("--mode", "supervised", "--data", str(data), "--out", str(tmp_path / "y.pt"), "--width",
+                        str(W), "--height", str(H), "--distill", str(sup), "--no-progress"))

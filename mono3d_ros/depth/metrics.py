@@ -68,3 +68,15 @@ class MetricMean:
 
     def mean(self) -> dict[str, float]:
         return {k: v / self.count for k, v in self.sums.items()} if self.count else {}
+
+
+def depth_profile(pred: np.ndarray) -> dict[str, float]:
+    """Shape of predicted depth maps (N, H, W): percentiles over all pixels and the median depth of the top,
+    middle and bottom image row (a degenerate self-supervised model shows as a bottom row at the minimum depth
+    or a top row nearer than the middle one)."""
+    pred = np.asarray(pred, np.float64)
+    p1, p50, p99 = np.percentile(pred, (1, 50, 99))
+    rows = pred.shape[1]
+    top, mid, bottom = (float(np.median(pred[:, r])) for r in (0, rows // 2, rows - 1))
+    return {"depth_p1": float(p1), "depth_p50": float(p50), "depth_p99": float(p99),
+            "row_top": top, "row_mid": mid, "row_bottom": bottom}

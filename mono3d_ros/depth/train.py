@@ -25,7 +25,7 @@ from tqdm import tqdm
 from mono3d_ros.datasets.kitti import KittiDataset
 from mono3d_ros.depth.checkpoint import DepthCheckpoint, load_checkpoint, read_torch_file, save_checkpoint
 from mono3d_ros.depth.losses import silog_loss
-from mono3d_ros.depth.metrics import MetricMean, evaluate_depth
+from mono3d_ros.depth.metrics import MetricMean, depth_profile, evaluate_depth
 from mono3d_ros.depth.model import PRESETS, DepthNet, PoseNet, architecture
 from mono3d_ros.depth.selfsup import PhotometricObjective
 from mono3d_ros.errors import UserError
@@ -56,6 +56,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="initialise the encoders from this depth checkpoint (e.g. the supervised model, in place "
                              "of the ImageNet weights Monodepth2 starts from; the pose encoder gets conv1 repeated "
                              "over its two frames and halved, as Monodepth2 does)")
+    parser.add_argument("--distill", type=Path, default=None,
+                        help="self-supervised mode: metric anchor, a supervised (metric-head) checkpoint whose frozen "
+                             "prediction of each target frame enters the loss as --distill-weight x L1 of log depth "
+                             "(source training may use the source labels; adaptation stays source-free)")
+    parser.add_argument("--distill-weight", type=float, default=0.1, help="weight of the --distill anchor term")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     parser.add_argument("--half", action="store_true", help="store the weights as float16 (shipped files)")
@@ -140,14 +145,26 @@ def _flip_K(K: torch.Tensor, width: int) -> torch.Tensor:
 
 
 def validate(net: DepthNet, frames: Frames, max_depth: float, median_scaling: bool) -> dict[str, float]:
-    mean = MetricMean()
+    """Mean metrics over ``frames`` and the :func:`depth_profile` of the raw (unscaled) predictions."""
+    mean, preds = MetricMean(), []
     net.eval()
     with torch.no_grad():
         for i in range(0, len(frames.images), 16):
-            pred = net.predict(frames.images[i:i + 16].float() / 255.0)
-            for p, g in zip(pred[:, 0].numpy(), frames.depth[i:i + 16, 0].numpy()):
+            pred = net.predict(frames.images[i:i + 16].float() / 255.0)[:, 0].numpy()
+            preds.append(pred)
+            for p, g in zip(pred, frames.depth[i:i + 16, 0].numpy()):
                 mean.add(evaluate_depth(p, np.where(g > 0, g, np.nan), 1e-3, max_depth, median_scaling))
-    return mean.mean()
+    return mean.mean() | depth_profile(np.concatenate(preds))
+
+
+def load_teacher(path: Path) -> DepthNet:
+    """The frozen metric-head model of ``--distill``."""
+    teacher = load_checkpoint(path).build_depth()
+    if teacher.arch.head != "metric":
+        raise UserError(f"--distill {path}: needs a supervised (metric-head) checkpoint, "
+                        f"got a {teacher.arch.head} head")
+    teacher.eval().requires_grad_(False)
+    return teacher
 
 
 def init_encoders(net: DepthNet, pose: PoseNet | None, source: DepthCheckpoint) -> None:
@@ -170,6 +187,9 @@ def run(args: argparse.Namespace) -> int:
     if W % 32 or H % 32 or W < 64 or H < 64:
         raise UserError(f"--width/--height must be multiples of 32 and at least 64, got {W}x{H}")
     supervised = args.mode == "supervised"
+    if args.distill is not None and supervised:
+        raise UserError("--distill is for --mode selfsupervised")
+    teacher = load_teacher(args.distill) if args.distill is not None else None
     progress = not args.no_progress
     train = load_frames(args.data, (W, H), supervised, args.max_frames, args.depth_root, progress,
                         contiguous=not supervised)
@@ -191,7 +211,8 @@ def run(args: argparse.Namespace) -> int:
     params = list(net.parameters()) + ([] if pose is None else list(pose.parameters()))
     opt = torch.optim.Adam(params, lr=args.lr)
     sched = torch.optim.lr_scheduler.StepLR(opt, max(1, math.ceil(args.lr_step * args.epochs)), 0.1)
-    objective = None if supervised else PhotometricObjective(H, W)
+    anchor_weight = args.distill_weight if teacher is not None else 0.0
+    objective = None if supervised else PhotometricObjective(H, W, anchor_weight=anchor_weight)
     resume_path = args.out.with_name(args.out.name + ".resume")
     start_epoch = 0
     if args.resume:
@@ -228,7 +249,9 @@ def run(args: argparse.Namespace) -> int:
                 K = train.K[idx]
                 if flip:
                     x, K = x.flip(-1), _flip_K(K, W)
-                loss, _ = objective(net, pose, x[:, 1], {-1: x[:, 0], 1: x[:, 2]}, K)
+                with torch.no_grad():
+                    anchor = teacher.predict(x[:, 1]) if teacher is not None else None
+                loss, _ = objective(net, pose, x[:, 1], {-1: x[:, 0], 1: x[:, 2]}, K, anchor)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -236,7 +259,8 @@ def run(args: argparse.Namespace) -> int:
             bar.set_postfix(loss=f"{float(loss.detach()):.4f}")
         sched.step()
         metrics = validate(net, val, arch.max_depth if supervised else 80.0, not supervised) if val else {}
-        shown = " ".join(f"{k}={metrics[k]:.4f}" for k in ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1")
+        shown = " ".join(f"{k}={metrics[k]:.4f}" for k in ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "depth_p1",
+                                                           "depth_p50", "depth_p99", "row_top", "row_mid", "row_bottom")
                          if k in metrics)
         print(f"epoch {epoch + 1}: train loss {total / len(batches):.4f}"
               + (f"  val{' (median-scaled)' if not supervised else ''}: {shown}" if shown else ""), flush=True)
