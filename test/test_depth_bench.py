@@ -45,6 +45,8 @@ def test_bench_depth_runs_and_reports(weights, tmp_path, capsys):
     flat = json.loads((tmp_path / "d.json").read_text())
     key = "source,width=192,height=128,focal=100,camera_height=2.0,seed=3.full.abs_rel"
     assert 0 < flat[key] < 100
+    assert all(0 <= flat[key.replace("abs_rel", f"{k}_mean")] <= 1 for k in ("mask_selfsup", "mask_reg"))
+    assert "mask_selfsup_mean" not in " ".join(k for k in flat if ".scale_alignment." in k)
     assert flat["speed.adapt_predict_ms_median"] > flat["speed.inference_ms_median"] > 0
     assert (tmp_path / "acc.png").stat().st_size > 1000
     written = (tmp_path / "t.txt").read_text()

@@ -139,13 +139,22 @@ def render(spec: str, frames: int, cache: Path | None = None) -> Domain:
     return domain
 
 
-def run_domain(tta: DepthTTA, domain: Domain, curve: list[float] | None = None) -> tuple[MetricMean, MetricMean]:
-    """Feed the domain's frames to ``tta``; per-frame metrics without and with median scaling."""
+#: per-frame TTA stats averaged per row (pseudo-label mask coverage, self-supervised median scale)
+LABEL_STATS = ("mask_selfsup", "mask_reg", "gamma")
+
+
+def run_domain(tta: DepthTTA, domain: Domain, curve: list[float] | None = None,
+               label_stats: MetricMean | None = None) -> tuple[MetricMean, MetricMean]:
+    """Feed the domain's frames to ``tta``; per-frame metrics without and with median scaling (and, into
+    ``label_stats``, the frames' :data:`LABEL_STATS`)."""
     raw, med = MetricMean(), MetricMean()
     tta.set_camera_height(domain.camera_height)
     results = [tta.process(rgb, domain.camera, stamp) for rgb, _, stamp in domain.frames]
     results.append(tta.flush())
     by_stamp = {r.stamp_ns: r for r in results if r is not None}
+    if label_stats is not None:
+        for r in by_stamp.values():
+            label_stats.add({k: r.stats[k] for k in LABEL_STATS if k in r.stats} or None)
     for _, gt, stamp in domain.frames:
         r = by_stamp[stamp]
         m = evaluate_depth(r.depth, gt)
@@ -205,8 +214,9 @@ def _ablation(domains: list[Domain], rows: list[str], base: TTAConfig, sup: Dept
     for d in domains:
         for row in rows:
             tta = DepthTTA(replace(base, **ROWS[row]), sup, selfsup if ROWS[row].get("adapt", True) else None)
-            raw, med = run_domain(tta, d)
-            m, mm = raw.mean(), med.mean()
+            labels = MetricMean()
+            raw, med = run_domain(tta, d, label_stats=labels)
+            m, mm, lm = raw.mean(), med.mean(), labels.mean()
             W, H = tta._plan.input_size
             table.append({"domain": d.name, "row": row, "input": f"{W}x{H}", **{k: m[k] for k in METRIC_NAMES},
                           "abs_rel_med": mm["abs_rel"], "rmse_med": mm["rmse"], "a1_med": mm["a1"],
@@ -215,7 +225,9 @@ def _ablation(domains: list[Domain], rows: list[str], base: TTAConfig, sup: Dept
                 flat[f"{d.name}.{row}.{k}"] = m[k]
                 flat[f"{d.name}.{row}.{k}_median_scaled"] = mm[k]
             flat[f"{d.name}.{row}.rollbacks"] = tta.rollbacks
-            print(f"  {d.name} {row}: abs_rel {m['abs_rel']:.4f}, guard rollbacks {tta.rollbacks}", flush=True)
+            flat |= {f"{d.name}.{row}.{k}_mean": v for k, v in lm.items()}
+            print(f"  {d.name} {row}: abs_rel {m['abs_rel']:.4f}, guard rollbacks {tta.rollbacks}"
+                  + "".join(f", {k} {v:.3f}" for k, v in lm.items()), flush=True)
     checks = []
     for d in domains:
         got = {r["row"]: r["abs_rel"] for r in table if r["domain"] == d.name}
