@@ -175,3 +175,21 @@ def test_bounded_nearest_queries_agree_near_the_scene_and_mark_far_points():
     full = unseen_contact(v[:2].detach(), local, targets, 0.05)
     saturated = 0.3**2 / (0.3**2 + 0.05**2)
     assert float(bounded.detach()) == pytest.approx((2 * float(full) + saturated) / 3, rel=1e-5)
+
+
+def test_out_of_surface_ratio_slides_the_least_that_clears_the_surface():
+    from mono3d_ros.mocap.depth_search import out_of_surface_ratio
+
+    v, f = grid(21, 21)  # a 2 m x 2 m soft surface in the z = 0 plane, normals +z
+    v = v - [1.0, 1.0, 0.0]
+    if trimesh.Trimesh(v, f, process=False).vertex_normals[:, 2].mean() < 0:
+        f = f[:, ::-1]
+    scene = SceneMesh(v, f, np.full(len(v), INDOOR_ID["sofa"]))
+    pelvis = np.array([0.0, 0.0, -2.0])  # the camera 2 m out along +z: sliding by (s - 1) pelvis moves +z
+    rng = np.random.default_rng(0)
+    body = np.column_stack([rng.uniform(-0.3, 0.3, (200, 2)), rng.uniform(-0.039, 0.2, 200)])  # <= 3.9 cm inside
+    ratio, inside = out_of_surface_ratio(scene, pelvis, body, low=0.95)
+    # +2 (1 - s) m in z; points less than 2 cm inside do not count: 1.9 cm need s <= 0.99 on the 0.005 grid
+    assert inside == 0.0 and ratio == pytest.approx(0.99, abs=0.0051)
+    ratio, inside = out_of_surface_ratio(scene, pelvis, body + [0, 0, 0.05], low=0.95)
+    assert (ratio, inside) == (1.0, 0.0)  # nothing inside: no slide

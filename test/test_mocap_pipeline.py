@@ -130,3 +130,36 @@ def test_stage3_deforms_a_soft_floor_and_resolves_penetration(body):
     before = non_collision(out.vertices[0].numpy(), scene.vertices, scene.normals)
     after = non_collision(final, d.scene.vertices, d.scene.normals)
     assert after > before
+
+
+def test_stage3_deformation_with_the_true_body_recovers_the_simulated_dent(body):
+    """Oracle: the true body sunk 4 cm into a soft floor; the simulator's (Gaussian, not ARAP) deformation of the
+    floor is the ground truth; stage 3's deformation step for the true body must get the dent clearly closer to it
+    than leaving the floor undeformed."""
+    from mono3d_ros.mocap.metrics import deformation_error_mm
+    from mono3d_ros.mocap.scene import local_scene
+    from mono3d_ros.sim.indoor_config import DeformConfig
+    from mono3d_ros.sim.indoor_deform import SoftFurniture
+    from mono3d_ros.sim.indoor_scene import IndoorScene
+
+    standing = upright(body, depth=3.0)
+    scene = floor_under(body, standing, label="sofa", spacing=0.03, size=0.6)
+    truth = standing.detach()
+    truth.transl = standing.transl + torch.tensor([[0.0, 0.04, 0.0]])
+    with torch.no_grad():
+        points = body(truth).vertices[0].numpy().astype(np.float64)
+    faces = len(scene.faces)
+    sim = IndoorScene(scene.vertices, scene.faces, scene.labels, np.zeros(len(scene.vertices), np.int64),
+                      np.zeros(faces, np.int64), np.zeros((faces, 3), np.uint8))
+    gt = SoftFurniture(sim, DeformConfig()).deform(points).vertices
+    assert np.linalg.norm(gt - scene.vertices, axis=1).max() > 0.03  # the simulator dents the floor
+    ids = contact_ids(PartPriorContacts()(body, truth, body(truth), scene.up()))[::2]
+    contacts = Contacts(np.zeros(0, np.int64), np.zeros((0, 3)), ids)
+    fitter = JointFitter(body, Stage3Config())
+    d = fitter.deformation(scene, local_scene(scene, points), truth, contacts, step=fitter.config.iters)
+    assert len(d.controls) >= 2
+    # targets lie on the body's lowest points, straight below the rest vertices (pushed along the normal)
+    shift = d.scene.vertices[d.controls] - scene.vertices[d.controls]
+    assert np.abs(shift[:, [0, 2]]).max() < 1e-6 and shift[:, 1].min() > 0.0
+    err, undeformed = deformation_error_mm(d.scene.vertices, gt, scene.vertices)
+    assert err < 0.5 * undeformed, (err, undeformed)

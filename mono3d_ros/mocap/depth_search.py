@@ -16,6 +16,9 @@ its floor, and a body model's sole is no shoe) or sink into it by at most ``sink
 distances would mislead).  Sinking into deformable furniture is what stage 3 models, so only rigid surfaces
 (structure, tables, shelves) count as penetration; ``rho`` is the unscaled Geman-McClure.  E at the best ratio
 also scores pose hypotheses against the scene (:class:`mono3d_ros.mocap.pipeline.MoCapPipeline`).
+:func:`out_of_surface_ratio` and :func:`push_out_of_rigid` are the last step of stage 3: the least slide towards the
+camera that takes the body out of the deformed furniture, then a push along the normal of a rigid surface the body
+is still in (feet in the floor).
 """
 from __future__ import annotations
 
@@ -66,3 +69,38 @@ def depth_ratio(scene: SceneMesh, pelvis: np.ndarray, contacts: np.ndarray, part
     e = scene_cost(scene, (ratios[:, None] - 1.0) * pelvis, contacts, parts, body, **cost)
     i = int(np.argmin(e + stay * np.abs(ratios - 1.0)))
     return float(ratios[i]), float(e[i])
+
+
+def out_of_surface_ratio(scene: SceneMesh, pelvis: np.ndarray, body: np.ndarray, low: float = 0.95,
+                         step: float = 0.005, tolerance: float = 0.005, depth_m: float = 0.3,
+                         deformable_only: bool = True, min_depth_m: float = 0.02) -> tuple[float, float]:
+    """(ratio s in [low, 1], fraction of ``body`` points (M, 3) behind the scene there): the largest s (least slide
+    of the body by ``(s - 1) pelvis``, towards the camera) whose fraction is within ``tolerance`` of the lowest
+    over the range; behind = more than ``min_depth_m`` behind the plane of the nearest vertex (within ``depth_m``;
+    a body resting in a dent is a few mm inside its rim, which the slide should not undo).  ``deformable_only``:
+    count only points behind deformable surfaces (a body deeper in a cushion than its deformation allows); feet
+    a centimetre or two in a floor seen at a shallow angle would take decimetres of slide to lift."""
+    ratios = np.arange(1.0, low - 1e-9, -step)
+    shifts = (ratios[:, None] - 1.0) * np.asarray(pelvis, np.float64)
+    b, near, idx = plane_distance((body[None] + shifts[:, None]).reshape(-1, 3), scene, depth_m)
+    inside = (b < -min_depth_m) & (near < depth_m)
+    if deformable_only:
+        inside &= scene.is_deformable[idx]
+    inside = inside.reshape(len(ratios), -1).mean(1)
+    i = int(np.flatnonzero(inside <= inside.min() + tolerance)[0])
+    return float(ratios[i]), float(inside[i])
+
+
+def push_out_of_rigid(scene: SceneMesh, body: np.ndarray, max_m: float = 0.05, percentile: float = 95.0,
+                      min_fraction: float = 0.005, depth_m: float = 0.3) -> np.ndarray:
+    """Translation (3,) that takes the ``body`` points (M, 3) out of the rigid surfaces they are behind: the mean
+    normal there times the ``percentile`` of the depths, at most ``max_m``; zero when fewer than ``min_fraction``
+    of the points are inside.  A push of a few cm along a floor's normal moves the image by a few pixels, where
+    sliding along the camera ray to lift the feet would move the body by decimetres."""
+    b, near, idx = plane_distance(body, scene, depth_m)
+    inside = (b < 0) & (near < depth_m) & ~scene.is_deformable[idx]
+    if inside.mean() < min_fraction:
+        return np.zeros(3)
+    n = scene.normals[idx[inside]].mean(0)
+    n /= max(np.linalg.norm(n), 1e-12)
+    return min(float(np.percentile(-b[inside], percentile)), max_m) * n

@@ -4,17 +4,28 @@ Every ``deform_every`` Adam steps (from step 0): (a) movable region = deformable
 ``rings`` edge rings of the scene vertices nearest to body vertices (those within ``seed_max_m`` of the body;
 the code takes every body vertex's nearest vertex and 4 rings, the thesis says 3 rings: we take 3, our simulated
 furniture is tessellated at ~3-5 cm like the thesis' scans, and cap the seeds' distance so a far-away body part
-does not make a distant cushion movable); (b) control vertices = scene vertices nearest to body vertices that
+does not make a distant cushion movable); (b) control vertices = scene vertices nearest to (all) body vertices that
 collide with the *undeformed* scene ((s - v) . n_s > 0), whose normals oppose (n_v . n_s < -0.8), that lie in
-the region and, for the first ``contact_only_steps`` steps, are nearest to a contact vertex; targets = the mean
-position of those body vertices; at least 2 control vertices; (c) ARAP (cotangent weights, 10 local/global
+the region and, for the first ``contact_only_steps`` steps, are nearest to a contact vertex; target = the
+vertex pushed along its own normal to the deepest of those body vertices, s - max_v((s - v) . n_s) n_s (the
+released code moves it onto the body vertex itself, which also drags it sideways: with the ground-truth body on
+a simulated sofa that left 8.8 mm of error on the deformed vertices, the push along the normal 6.5 mm, against
+19.6 mm undeformed); at least 2 control vertices; (c) ARAP (cotangent weights, 10 local/global
 iterations, from the undeformed scene) moves the region, every other vertex static; once more after the last
-step, so the returned scene matches the returned body.  Pose update: Adam on the
+step, so the returned scene matches the returned body.  Before that last deformation the body slides towards the
+camera along its pelvis ray (the image barely changes) by the least amount, at most ``1 - resolve_low`` of its
+distance, that takes it out of the deformed furniture (:func:`~mono3d_ros.mocap.depth_search.out_of_surface_ratio`):
+control targets are capped at ``max_sink_m``, so a body that stage 2 left too deep in a cushion stays partly
+inside, and the Adam steps at lr 0.003 move it only by millimetres; then, if the body is still behind a rigid
+surface (feet 2-4 cm in the floor, which the penetration term leaves on the benchmark's standing frames), it is
+pushed out along that surface's normal by at most ``push_max_m``
+(:func:`~mono3d_ros.mocap.depth_search.push_out_of_rigid`).  Pose update: Adam on the
 full objective E_2 + w_pen E_pen against the current deformed scene; *every* term (temporal and penetration
 included) is in the optimised sum, unlike the released code, whose split statement drops them.
-Collision tests use every ``body_stride``-th body vertex (plus the contacts) and the scene vertices near the body
-(:func:`~mono3d_ros.mocap.scene.local_scene`) to keep a step cheap.  20 steps (the code: 30) with deformations at
-steps 0 and 10 and after the last.
+The penetration term uses every ``body_stride``-th body vertex (plus the contacts), the control vertices all of
+them, and the scene vertices near the body (:func:`~mono3d_ros.mocap.scene.local_scene`) to keep a step cheap.  10 steps (the code: 30; this code had 20) with
+deformations at steps 0 and 5 and after the last: on the benchmark the stage-3 energy fell by well under 1 % per
+step; the deformation and the final slide do the work.
 """
 from __future__ import annotations
 
@@ -26,21 +37,25 @@ import torch
 from mono3d_ros.body import BodyModel, BodyParams
 from mono3d_ros.mocap import losses
 from mono3d_ros.mocap.deform import ArapRegion
+from mono3d_ros.mocap.depth_search import out_of_surface_ratio, push_out_of_rigid
 from mono3d_ros.mocap.fit_global import Contacts, SceneObjective, Stage2Config, _adam
-from mono3d_ros.mocap.scene import LocalScene, SceneMesh, behind_surface
+from mono3d_ros.mocap.scene import LocalScene, SceneMesh
 
 
 @dataclass
 class Stage3Config(Stage2Config):
     w_pen: float = 10.0
-    iters: int = 20
+    iters: int = 10
     lr: float = 0.003
     lr_halve_every: int = 15
-    deform_every: int = 10
+    deform_every: int = 5
     contact_only_steps: int = 15
     rings: int = 3
     seed_max_m: float = 0.10
     opposed_normals: float = -0.8
+    max_sink_m: float = 0.08  # deepest push of a control vertex (the true body dents the benchmark sofa 7.5 cm)
+    resolve_low: float = 0.95  # last step: slide out of the deformed furniture along the ray by up to 5 % (1: off)
+    push_max_m: float = 0.05  # ... then push out of rigid surfaces along their normal by up to 5 cm (0: off)
     min_controls: int = 2
     arap_iters: int = 10
     body_stride: int = 4
@@ -66,18 +81,23 @@ class Stage3Result:
 
 
 def control_vertices(local: LocalScene, body_points: np.ndarray, body_normals: np.ndarray, region: np.ndarray,
-                     contact_nearest: np.ndarray | None, opposed: float = -0.8) -> tuple[np.ndarray, np.ndarray]:
-    """Control vertex ids (global) and targets from body points/normals against the (undeformed) scene."""
+                     contact_nearest: np.ndarray | None, opposed: float = -0.8, max_sink: float = np.inf
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Control vertex ids (global) and targets from body points/normals against the (undeformed) scene; a target
+    lies at most ``max_sink`` behind its rest position (a body deeper than that is wrong, not the scene)."""
     _, i = local.nearest(body_points)
     s, n, nearest = local.vertices[i], local.normals[i], local.ids[i]
-    ok = behind_surface(body_points, s, n) & (np.einsum("ij,ij->i", body_normals, n) < opposed)
+    depth = np.einsum("ij,ij->i", s - body_points, n)  # > 0: behind the surface
+    ok = (depth > 0) & (np.einsum("ij,ij->i", body_normals, n) < opposed)
     ok &= np.isin(nearest, region)
     if contact_nearest is not None:
         ok &= np.isin(nearest, contact_nearest)
     ids, inverse = np.unique(nearest[ok], return_inverse=True)
-    targets = np.zeros((len(ids), 3))
-    np.add.at(targets, inverse, body_points[ok])
-    return ids, targets / np.bincount(inverse, minlength=len(ids))[:, None]
+    deepest = np.zeros(len(ids))
+    np.maximum.at(deepest, inverse, depth[ok])
+    first = np.unique(inverse, return_index=True)[1]  # a body point of each control: its s and n
+    sel = np.flatnonzero(ok)[first]
+    return ids, s[sel] - np.minimum(deepest, max_sink)[:, None] * n[sel]
 
 
 def movable_region(scene: SceneMesh, local: LocalScene, body_points: np.ndarray, rings: int, seed_max_m: float
@@ -107,8 +127,10 @@ class JointFitter:
         self.config = config or Stage3Config()
         self.subset = torch.arange(0, body.num_vertices, self.config.body_stride)
 
-    def _deformation(self, scene: SceneMesh, local: LocalScene, params: BodyParams, contacts: Contacts, step: int
-                     ) -> Deformation:
+    def deformation(self, scene: SceneMesh, local: LocalScene, params: BodyParams, contacts: Contacts, step: int
+                    ) -> Deformation:
+        """The undeformed ``scene`` (``local``: its vertices near the body) deformed for the body ``params`` at
+        step ``step`` (before ``contact_only_steps`` only scene vertices nearest to ``contacts`` can be controls)."""
         c = self.config
         if not c.deform:
             return Deformation(scene, np.zeros(0, np.int64), np.zeros(0, np.int64))
@@ -116,17 +138,27 @@ class JointFitter:
             out = self.body(params)
             normals = self.body.vertex_normals(out.vertices)[0].numpy().astype(np.float64)
         points = out.vertices[0].numpy().astype(np.float64)
-        sub = self.subset.numpy()
-        region = movable_region(scene, local, points[sub], c.rings, c.seed_max_m)
+        region = movable_region(scene, local, points[self.subset.numpy()], c.rings, c.seed_max_m)
         contact_nearest = None
         if step < c.contact_only_steps:
             contact_nearest = local.ids[local.nearest(points[contacts.all_ids])[1]] if len(contacts.all_ids) \
                 else np.zeros(0, np.int64)
-        controls, targets = control_vertices(local, points[sub], normals[sub], region, contact_nearest,
-                                             c.opposed_normals)
+        controls, targets = control_vertices(local, points, normals, region, contact_nearest, c.opposed_normals,
+                                             c.max_sink_m)
         if len(controls) < c.min_controls or len(region) <= len(controls):
             return Deformation(scene, region, np.zeros(0, np.int64))
         return Deformation(deform(scene, region, controls, targets, c.arap_iters), region, controls)
+
+    def _step_out(self, params: BodyParams, scene: SceneMesh) -> None:
+        """The last step (module docstring): slide out of the deformed furniture, then out of rigid surfaces."""
+        c = self.config
+        with torch.no_grad():
+            points = self.body(params, vertex_ids=self.subset).vertices[0].numpy().astype(np.float64)
+        pelvis = params.transl[0].numpy().astype(np.float64)
+        ratio, _ = out_of_surface_ratio(scene, pelvis, points, c.resolve_low)
+        slide = (ratio - 1.0) * pelvis
+        push = push_out_of_rigid(scene, points + slide, c.push_max_m) if c.push_max_m > 0 else np.zeros(3)
+        params.transl += torch.as_tensor(slide + push, dtype=params.transl.dtype)
 
     def fit(self, init: BodyParams, keypoints: np.ndarray, layout: str, K: torch.Tensor, contacts: Contacts,
             scene: SceneMesh, previous: BodyParams | None = None) -> Stage3Result:
@@ -145,11 +177,13 @@ class JointFitter:
 
         undeformed = objective.local
         for start in range(0, c.iters, c.deform_every):
-            deformation = self._deformation(scene, undeformed, params, contacts, start)
+            deformation = self.deformation(scene, undeformed, params, contacts, start)
             objective.set_scene(deformation.scene)
             _adam([params.transl, params.global_orient, params.body_pose], c.lr * 0.5 ** (start // c.lr_halve_every),
                   min(c.deform_every, c.iters - start), c.lr_halve_every, energy, trace)
-        deformation = self._deformation(scene, undeformed, params, contacts, c.iters)  # for the final body
+        if c.deform:
+            self._step_out(params, deformation.scene)
+        deformation = self.deformation(scene, undeformed, params, contacts, c.iters)  # for the final body
         objective.set_scene(deformation.scene)
         with torch.no_grad():
             terms = {k: float(v) for k, v in objective.terms(params)[0].items()}

@@ -60,17 +60,20 @@ def unseen_contact(vertices: torch.Tensor, local: LocalScene, targets: torch.Ten
 def penetration(vertices: torch.Tensor, local: LocalScene, targets: torch.Tensor, target_normals: torch.Tensor,
                 rho: float = 0.05, max_distance: float = np.inf) -> tuple[torch.Tensor, int]:
     """E_pen: body vertices behind the (current, deformed) scene surface by MoCapDeform's normal test
-    ((s - v) . n_s > 0 for the nearest scene vertex s) pulled to s under GMoF_unscaled; also the count.
+    ((s - v) . n_s > 0 for the nearest scene vertex s), their depth (s - v) . n_s under GMoF_unscaled; also the
+    count.  The released code penalises the distance |s - v| instead, which on a coarsely tessellated surface
+    (a floor with 25 cm between vertices) is mostly the lateral offset to the vertex: saturated, no gradient
+    out of the surface; the depth along the normal is what the normal test measures.
     Vertices with no scene vertex within ``max_distance`` are not tested (for ``max_distance`` >> ``rho`` their
     robust cost is saturated and carries no gradient anyway)."""
     d, idx = local.nearest(vertices.detach().numpy().astype(np.float64), max_distance)
     near = np.flatnonzero(np.isfinite(d))
     vertices, idx = vertices[near], idx[near]
-    d = (vertices - targets[idx]).norm(dim=-1)
-    inside = ((targets[idx] - vertices) * target_normals[idx]).sum(-1) > 0
+    depth = ((targets[idx] - vertices) * target_normals[idx]).sum(-1)
+    inside = depth > 0
     if not bool(inside.any()):
         return vertices.new_zeros(()), 0
-    return gmof_unscaled(d[inside], rho).mean(), int(inside.sum())
+    return gmof_unscaled(depth[inside], rho).mean(), int(inside.sum())
 
 
 def temporal(params, previous) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
