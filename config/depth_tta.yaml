@@ -16,6 +16,7 @@ depth_tta_node:
     diagnostics_period_s: 1.0     # /diagnostics period
     log_throttle_s: 10.0          # a bad-input cause or algorithm warning is logged at most once per this many seconds
     max_image_pixels: 16777216    # larger images are skipped (image_too_large)
+    trim_memory: true             # return freed heap memory to the OS after each frame (glibc malloc_trim)
     # --- depth_tta_node ---
     checkpoint: ""                # supervised depth checkpoint ("" = the shipped lite model)
     selfsup_checkpoint: ""        # self-supervised depth + pose checkpoint ("" = the shipped lite model)

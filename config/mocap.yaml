@@ -15,6 +15,7 @@ mocap_node:
     diagnostics_period_s: 1.0
     log_throttle_s: 10.0
     max_image_pixels: 16777216
+    trim_memory: true
     # --- mocap_node ---
     keypoint_layout: coco17             # coco17 or body25
     min_keypoint_score: 0.3

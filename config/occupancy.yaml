@@ -14,6 +14,7 @@ occupancy_node:
     diagnostics_period_s: 1.0
     log_throttle_s: 10.0
     max_image_pixels: 16777216
+    trim_memory: true
     # --- occupancy_node ---
     checkpoint: ""                      # occupancy checkpoint ("" = the shipped model)
     device: cpu

@@ -298,6 +298,7 @@ def run(args: argparse.Namespace) -> int:
         rows[spec.name] = row
         flat.update({f"{spec.name}_{k}": v for k, v in row.items()})
         flat.update({f"{spec.name}_skipped_{cause}": n for cause, n in skipped.items()})
+        flat[f"{spec.name}_rss_mb_series"] = [(round(t - m.t0, 1), round(mb, 1)) for t, mb in m.rss[spec.name]]
         skipped_rows.append({"node": spec.name, "skipped": ", ".join(f"{c} {n}" for c, n in skipped.items()) or "none"})
         failures += [f"{spec.name}: {why}" for why in missed]
     loads = m.loads or [float("nan")]

@@ -80,6 +80,7 @@ from std_srvs.srv import Trigger
 from mono3d_ros.nodes import inputs
 from mono3d_ros.nodes.contract import Algorithm, BadInput, NoAlgorithm
 from mono3d_ros.nodes.diagnostics import NodeStats
+from mono3d_ros.nodes.memory import release_free_memory
 from mono3d_ros.nodes.sync import CAMERA_INFO, IMAGE, Mailbox, Paired, StampSync
 from msg_adapters.header import stamp_to_ns
 
@@ -129,6 +130,8 @@ COMMON_PARAMETERS: tuple[Param, ...] = (
     Param("diagnostics_period_s", 1.0, "period of the /diagnostics status"),
     Param("log_throttle_s", 10.0, "a bad-input cause or algorithm warning is logged at most once per this many seconds"),
     Param("max_image_pixels", 16_777_216, "larger images are skipped (image_too_large): bounded memory, latency"),
+    Param("trim_memory", True, "return freed heap memory to the OS after each frame (glibc malloc_trim): "
+                               "keeps resident memory from creeping up with fragmentation"),
 )
 
 
@@ -350,6 +353,8 @@ class PerceptionNode(Node):
         self._stats.frame_processed(paired.arrival_s, published=bool(messages))
         for text in getattr(result, "warnings", ()):
             self._warn("algorithm", text)
+        if self.params["trim_memory"]:
+            release_free_memory()
 
     def _skip(self, cause: str, message: str) -> None:
         """Count a skipped frame; log its cause once, then at most once per ``log_throttle_s``."""

@@ -92,7 +92,7 @@ class OccupancyPredictor:
         W, H = self.input_size
         cam = camera.scaled(W, H)
         img = cv2.resize(image_rgb, (W, H), interpolation=cv2.INTER_AREA) if (camera.width, camera.height) != (W, H) else image_rgb
-        x = torch.from_numpy(np.ascontiguousarray(img)).permute(2, 0, 1)[None].float() / 255.0
+        x = torch.from_numpy(np.array(img)).permute(2, 0, 1)[None].float() / 255.0  # a copy: inputs may be read-only
         onehot = None
         if self.model.cfg.semantic_fusion:
             if semantic is not None:
