@@ -1,10 +1,12 @@
 """Stage 3 (thesis 5.3.4, IMPLEMENTATION_NOTES §3.4): alternate ARAP scene deformation and pose refinement.
 
 Every ``deform_every`` Adam steps (from step 0): (a) movable region = deformable-class scene vertices within
-``rings`` edge rings of the scene vertices nearest to body vertices (those within ``seed_max_m`` of the body;
-the code takes every body vertex's nearest vertex and 4 rings, the thesis says 3 rings: we take 3, our simulated
-furniture is tessellated at ~3-5 cm like the thesis' scans, and cap the seeds' distance so a far-away body part
-does not make a distant cushion movable); (b) control vertices = scene vertices nearest to (all) body vertices that
+k edge rings of the scene vertices nearest to body vertices (those within ``seed_max_m`` of the body; the code
+takes every body vertex's nearest vertex and 4 rings, the thesis says 3 rings; we cap the seeds' distance so a
+far-away body part does not make a distant cushion movable, and take as many rings as span ``region_m`` = 10 cm
+at the local edge length: the simulator's sofa has 3 cm edges (3 rings), its beanbag 1.5 cm (7 rings), and with
+the ground-truth body on the beanbag 3 rings left 10.3 mm error on the moved vertices, 8 rings 4.4 mm, against
+21.5 mm undeformed; on the sofa 3 rings 6.5 mm, 5 rings 8.4 mm); (b) control vertices = scene vertices nearest to (all) body vertices that
 collide with the *undeformed* scene ((s - v) . n_s > 0), whose normals oppose (n_v . n_s < -0.8), that lie in
 the region and, for the first ``contact_only_steps`` steps, are nearest to a contact vertex; target = the
 vertex pushed along its own normal to the deepest of those body vertices, s - max_v((s - v) . n_s) n_s (the
@@ -49,8 +51,8 @@ class Stage3Config(Stage2Config):
     lr: float = 0.003
     lr_halve_every: int = 15
     deform_every: int = 5
-    contact_only_steps: int = 15
-    rings: int = 3
+    contact_only_steps: int = 8  # deformations before this step: contact controls only (the last one: all)
+    region_m: float = 0.10  # movable region: this far around the seeds, in edge rings
     seed_max_m: float = 0.10
     opposed_normals: float = -0.8
     max_sink_m: float = 0.08  # deepest push of a control vertex (the true body dents the benchmark sofa 7.5 cm)
@@ -81,11 +83,13 @@ class Stage3Result:
 
 
 def control_vertices(local: LocalScene, body_points: np.ndarray, body_normals: np.ndarray, region: np.ndarray,
-                     contact_nearest: np.ndarray | None, opposed: float = -0.8, max_sink: float = np.inf
-                     ) -> tuple[np.ndarray, np.ndarray]:
+                     contact_nearest: np.ndarray | None, opposed: float = -0.8, max_sink: float = np.inf,
+                     max_distance: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
     """Control vertex ids (global) and targets from body points/normals against the (undeformed) scene; a target
-    lies at most ``max_sink`` behind its rest position (a body deeper than that is wrong, not the scene)."""
-    _, i = local.nearest(body_points)
+    lies at most ``max_sink`` behind its rest position (a body deeper than that is wrong, not the scene); body
+    points with no scene vertex within ``max_distance`` are not tested (a bounded KD-tree query is faster)."""
+    near, i = local.nearest(body_points, max_distance)
+    body_points, body_normals, i = body_points[np.isfinite(near)], body_normals[np.isfinite(near)], i[np.isfinite(near)]
     s, n, nearest = local.vertices[i], local.normals[i], local.ids[i]
     depth = np.einsum("ij,ij->i", s - body_points, n)  # > 0: behind the surface
     ok = (depth > 0) & (np.einsum("ij,ij->i", body_normals, n) < opposed)
@@ -100,14 +104,18 @@ def control_vertices(local: LocalScene, body_points: np.ndarray, body_normals: n
     return ids, s[sel] - np.minimum(deepest, max_sink)[:, None] * n[sel]
 
 
-def movable_region(scene: SceneMesh, local: LocalScene, body_points: np.ndarray, rings: int, seed_max_m: float
+def movable_region(scene: SceneMesh, local: LocalScene, body_points: np.ndarray, region_m: float, seed_max_m: float
                    ) -> np.ndarray:
-    """Deformable scene vertices within ``rings`` rings of the nearest vertices (closer than ``seed_max_m``)."""
+    """Deformable scene vertices within k edge rings of the nearest vertices (closer than ``seed_max_m``), k = as
+    many rings as span ``region_m`` at the median length of the edges at the seeds (at least 1)."""
     dist, i = local.nearest(body_points, seed_max_m)
     seeds = np.unique(local.ids[i[dist < seed_max_m]])
     if len(seeds) == 0:
         return np.zeros(0, np.int64)
-    return np.flatnonzero(scene.rings(seeds, rings) & scene.is_deformable)
+    edges = scene.mesh.edges_unique
+    at_seeds = np.isin(edges, seeds).any(1)
+    k = max(1, int(round(region_m / float(np.median(scene.mesh.edges_unique_length[at_seeds])))))
+    return np.flatnonzero(scene.rings(seeds, k) & scene.is_deformable)
 
 
 def deform(scene: SceneMesh, region: np.ndarray, controls: np.ndarray, targets: np.ndarray, iterations: int
@@ -138,13 +146,13 @@ class JointFitter:
             out = self.body(params)
             normals = self.body.vertex_normals(out.vertices)[0].numpy().astype(np.float64)
         points = out.vertices[0].numpy().astype(np.float64)
-        region = movable_region(scene, local, points[self.subset.numpy()], c.rings, c.seed_max_m)
+        region = movable_region(scene, local, points[self.subset.numpy()], c.region_m, c.seed_max_m)
         contact_nearest = None
         if step < c.contact_only_steps:
             contact_nearest = local.ids[local.nearest(points[contacts.all_ids])[1]] if len(contacts.all_ids) \
                 else np.zeros(0, np.int64)
         controls, targets = control_vertices(local, points, normals, region, contact_nearest, c.opposed_normals,
-                                             c.max_sink_m)
+                                             c.max_sink_m, c.query_max_m)
         if len(controls) < c.min_controls or len(region) <= len(controls):
             return Deformation(scene, region, np.zeros(0, np.int64))
         return Deformation(deform(scene, region, controls, targets, c.arap_iters), region, controls)
