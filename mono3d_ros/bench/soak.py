@@ -6,9 +6,12 @@ bag's scan mesh, as in ``mono3d demo``), looped at ``--rate`` with fresh stamps 
 :mod:`mono3d_ros.bench.soak_live`).  After every node has published once and ``--warmup`` seconds more, the
 measured period of ``--duration`` seconds starts.  Per node it reports, and checks against these bars:
 
-- resident memory (``/proc/<pid>/status`` VmRSS) at the start and the end of the measured period: growth
-  below ``--memory-bar`` MB (issue 7: 50 MB); also the median of the samples (every ``--sample-period``)
-  in the first and last window, for nodes whose memory swings with each frame (not a bar);
+- resident memory (``/proc/<pid>/status`` VmRSS, sampled every ``--sample-period``): growth = median of
+  the last ``--window`` minus median of the first, below ``--memory-bar`` MB (issue 7: 50 MB).  Medians,
+  not two single samples: a busy node is sampled mid-frame, and its frame's temporary buffers swing RSS by
+  up to ~150 MB (occupancy), so end - start measures where in a frame the two samples fell (also printed,
+  ``rss_end_minus_start_mb``; a full run gave +60.7 MB end - start for +43.0 MB of medians, on a series
+  that rose in the first 10 minutes and was flat after);
 - end-to-end latency (output arrival - input stamp) of every output, p50/p95/max over the period and p95
   over its first and last ``--window`` seconds (at least 5 outputs each): the last p95 at most
   ``--latency-factor`` x the first (a first p95 below ``--latency-floor``, 100 ms, counts as 100 ms: for a
@@ -257,10 +260,12 @@ def node_result(args: argparse.Namespace, spec: NodeSpec,
     delta = {k: v - m.counters_start[name].get(k, 0) for k, v in m.counters_end[name].items()}
     skipped = {k.removeprefix("skipped_"): v for k, v in sorted(delta.items()) if k.startswith("skipped_") and v}
     rss = [mb for _, mb in m.rss[name]]
+    rss_first = float(np.median([mb for t, mb in m.rss[name] if t <= m.t0 + args.window]))
+    rss_last = float(np.median([mb for t, mb in m.rss[name] if t >= m.t1 - args.window]))
     row = {
-        "rss_mb_start": rss[0], "rss_mb_end": rss[-1], "rss_mb_max": max(rss), "rss_growth_mb": rss[-1] - rss[0],
-        "rss_mb_median_first": float(np.median([mb for t, mb in m.rss[name] if t <= m.t0 + args.window])),
-        "rss_mb_median_last": float(np.median([mb for t, mb in m.rss[name] if t >= m.t1 - args.window])),
+        "rss_mb_start": rss[0], "rss_mb_end": rss[-1], "rss_mb_max": max(rss),
+        "rss_end_minus_start_mb": rss[-1] - rss[0],
+        "rss_mb_median_first": rss_first, "rss_mb_median_last": rss_last, "rss_growth_mb": rss_last - rss_first,
         "outputs": len(lat), "output_rate_hz": len(lat) / (m.t1 - m.t0),
         "latency_ms_p50": percentile_ms(lat, 50), "latency_ms_p95": percentile_ms(lat, 95),
         "latency_ms_max": max(lat) * 1000.0 if lat else float("nan"),
@@ -274,7 +279,7 @@ def node_result(args: argparse.Namespace, spec: NodeSpec,
     }
     missed = [why for ok, why in (
         (row["rss_growth_mb"] < args.memory_bar,
-         f"RSS grew {row['rss_growth_mb']:.1f} MB (bar {args.memory_bar:g} MB)"),
+         f"RSS grew {row['rss_growth_mb']:.1f} MB, median of the last window - the first (bar {args.memory_bar:g} MB)"),
         (row["latency_p95_ratio"] <= args.latency_factor,
          f"latency p95 last/first window {row['latency_p95_ratio']:.2f} (bar {args.latency_factor:g})"),
         (len(lat) > 0, "no outputs in the measured period"),
