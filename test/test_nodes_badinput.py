@@ -208,8 +208,8 @@ def test_huge_images_at_the_default_pixel_limit(bag_factory, run_mono3d, listene
                 for topic, stamp, msg in _frame(i, image)]
 
     small = lambda i: np.full((24, 32, 3), 10 * i, np.uint8)  # noqa: E731  (the size of _frame's CameraInfo)
-    messages = [m for i in range(3) for m in compressed(i, small(i))] + compressed(3, np.zeros((4097, 4097), np.uint8)) \
-        + [m for i in range(4, 7) for m in compressed(i, small(i))]
+    huge = np.zeros((4097, 4097), np.uint8)
+    messages = [m for i in range(7) for m in (compressed(i, huge) if i == 3 else compressed(i, small(i)))]
     listener.subscribe(PointCloud2, "/occupancy_node/voxels")
     listener.subscribe(DiagnosticArray, "/diagnostics")
     node = start_node("occupancy_node", *REMAP, "-p", f"algorithm:={PLUGINS}:tiny_occupancy",

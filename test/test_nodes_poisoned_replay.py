@@ -19,7 +19,8 @@ from mono3d_ros.depth.node_algorithm import DEFAULT_SUP
 from mono3d_ros.depth.tta import DepthTTA, TTAConfig
 from msg_adapters.header import stamp_to_ns
 from msg_adapters.image import image_to_numpy
-from test_depth_node_integration import PERIOD, SIM_HEIGHT_M, START, run_node_on, shifted_drive, write_camera_bag  # noqa: F401
+from test_depth_node_integration import (PERIOD, SIM_HEIGHT_M, START, run_node_on, shifted_drive,  # noqa: F401
+                                        write_camera_bag)
 from test_nodes_integration import listener, start_node  # noqa: F401  (fixtures)
 
 pytestmark = pytest.mark.timeout(240)
