@@ -46,6 +46,17 @@ def write_bag(path: Path, messages: Iterable[BagMessage], storage: str = "mcap")
     return path
 
 
+@pytest.fixture(scope="module")
+def one_torch_thread() -> Iterator[None]:
+    """One torch thread, as ``mono3d train``/``bench`` use: two OpenMP threads crawl on a loaded 2-core machine."""
+    import torch
+
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 @pytest.fixture
 def bag_factory(tmp_path: Path) -> Callable[..., Path]:
     """``bag_factory(messages, name="bag", storage="mcap") -> path`` of a new rosbag2 under ``tmp_path``."""

@@ -12,13 +12,7 @@ from mono3d_ros.depth.losses import edge_aware_smoothness, min_reprojection, pho
 from mono3d_ros.depth.metrics import MetricMean, depth_profile, evaluate_depth
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """One torch thread, as ``mono3d train``/``bench`` use: two OpenMP threads crawl on a loaded 2-core machine."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def K_of(f: float, w: int, h: int) -> torch.Tensor:

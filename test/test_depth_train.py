@@ -15,13 +15,7 @@ from mono3d_ros.sim.kitti_format import format_calib, write_depth_png, write_rgb
 W, H, F = 128, 64, 60.0
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """One torch thread, as ``mono3d train``/``bench`` use: two OpenMP threads crawl on a loaded 2-core machine."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def write_drive(root, frames=6, depth_m=10.0):

@@ -15,13 +15,7 @@ TINY = dict(num_layers=18, base_width=4, decoder_channels=(4, 4, 4, 4, 4), pose_
 CAM = PinholeCamera.from_fov(128, 64, 80.0)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """One torch thread, as ``mono3d train``/``bench`` use: two OpenMP threads crawl on a loaded 2-core machine."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")
