@@ -205,3 +205,23 @@ def test_bn_statistics_stay_the_source_ones_unless_asked(ckpts, update):
         tta.process(img, CAM, i * 100_000_000)
     assert not torch.equal(flat(tta.student), flat(tta.reference))          # the weights did adapt
     assert torch.equal(_bn_stats(tta.student), source_stats) != update     # statistics frozen by default
+
+
+@pytest.mark.parametrize("reg_label", ["reference", "teacher"])
+def test_reg_label_value_is_the_frozen_model_or_the_teacher(ckpts, reg_label):
+    """Thesis: the reg label is the frozen model's depth; the authors' code uses the EMA teacher's there."""
+    sup, ss = ckpts
+    tta = DepthTTA(TTAConfig(camera_height_m=1.5, selfsup_pseudo=False, consistency=False, reg_label=reg_label),
+                   sup, ss)
+    with torch.no_grad():
+        for p in tta.teacher.parameters():
+            p.mul_(1.05)  # a teacher that has drifted from the frozen model
+    x = tta._plan_for(CAM).image_to_input(frames(1)[0])
+    (label, mask), = tta._pseudo_labels(x, {})[0]
+    with torch.no_grad():
+        expect = (tta.reference if reg_label == "reference" else tta.teacher).predict(x)
+        other = (tta.teacher if reg_label == "reference" else tta.reference).predict(x)
+    assert mask.any() and torch.allclose(label[mask], expect[mask].clamp(1e-3, 80.0))
+    assert not torch.allclose(label[mask], other[mask].clamp(1e-3, 80.0))
+    with pytest.raises(UserError, match="reg_label"):
+        TTAConfig(reg_label="source")

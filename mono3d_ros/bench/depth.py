@@ -51,6 +51,7 @@ ROWS: dict[str, dict] = {
     "consistency": dict(ema=False),
     "full": dict(),
     "full_bn_update": dict(update_bn_stats=True),  # the authors' train-mode BN (not a thesis row; for comparison)
+    "full_teacher_reg": dict(reg_label="teacher"),  # the authors' code: reg label value D_t (not a thesis row)
 }
 
 

@@ -14,8 +14,9 @@ of latency, as the authors' code):
        self-sup label  gamma * D_ss  where (D_t - gamma D_ss)^2 / D_t < thres
        reg label       D_ref         where (D_ref - D_t)^2 / D_ref < thres
 
-   Deliberate choices: the regularisation label's *value* is ``D_ref`` as in the thesis (the authors' code
-   uses ``D_t`` there, masked by the same test), and ``mask0`` applies to both labels;
+   Deliberate choices: the regularisation label's *value* is ``D_ref`` as in the thesis by default (the
+   authors' code uses ``D_t`` there, masked by the same test: ``reg_label="teacher"``), and ``mask0`` applies
+   to both labels;
 5. the supervised branch (student) takes ``steps`` Adam steps on ``SILog(D_s, ss label) + SILog(D_s, reg
    label)`` over label pixels deeper than 1 m; EMA ``theta' <- 0.99 theta' + 0.01 theta`` on parameters only;
 6. the output is the updated student's eval-mode prediction (metric, never median-scaled).
@@ -67,6 +68,8 @@ class TTAConfig:
     output_resolution: str = "input"       # "input": depth at the image's size (NaN outside the crop); "network"
     selfsup_pseudo: bool = True
     reg_pseudo: bool = True
+    reg_label: str = "reference"           # value of the reg label: "reference" = D_ref (thesis), "teacher" = D_t
+                                           # (the authors' code), masked by the same consistency test either way
     adapt_selfsup: bool = True             # update the self-supervised branch with its photometric loss
     photometric_scales: tuple[int, ...] = (0,)  # authors: (0, 1, 2, 3); full-resolution only is ~2x faster on CPU
     consistency: bool = True
@@ -91,6 +94,8 @@ class TTAConfig:
     def __post_init__(self) -> None:
         if self.output_resolution not in ("input", "network"):
             raise UserError(f"output_resolution must be 'input' or 'network', got {self.output_resolution!r}")
+        if self.reg_label not in ("reference", "teacher"):
+            raise UserError(f"reg_label must be 'reference' or 'teacher', got {self.reg_label!r}")
         if self.rollback_to not in ("ema", "source"):
             raise UserError(f"rollback_to must be 'ema' or 'source', got {self.rollback_to!r}")
         if self.steps < 0 or self.lr < 0 or not 0 <= self.ema_decay <= 1:
@@ -363,8 +368,9 @@ class DepthTTA:
             labels.append((ss_label.clamp(1e-3, max_depth), ss_mask))
             stats |= {"gamma": gamma, "mask_selfsup": float(ss_mask.float().mean())}
         if c.reg_pseudo:
-            reg_mask &= d_ref > c.min_label_depth_m
-            labels.append((d_ref.clamp(1e-3, max_depth), reg_mask))
+            reg_value = d_ref if c.reg_label == "reference" else d_teacher
+            reg_mask &= reg_value > c.min_label_depth_m
+            labels.append((reg_value.clamp(1e-3, max_depth), reg_mask))
             stats["mask_reg"] = float(reg_mask.float().mean())
         return labels, d_ref
 
