@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import json
 import os
 import pickle
 import time
@@ -27,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from mono3d_ros.bench.report import add_json_argument, emit, format_table
+from mono3d_ros.bench.report import add_json_argument, emit, format_table, write_json
 from mono3d_ros.camera import PinholeCamera
 from mono3d_ros.depth.checkpoint import DepthCheckpoint, load_checkpoint
 from mono3d_ros.depth.metrics import METRIC_NAMES, MetricMean, evaluate_depth
@@ -310,8 +309,7 @@ def run(args: argparse.Namespace) -> int:
     if table:
         emit(table, flat, args.json, title=title)
     elif args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(flat, indent=2, sort_keys=True) + "\n")
+        write_json(args.json, flat)
     print("\n".join(lines))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text((format_table(table, title) + "\n" if table else "") + "\n".join(lines) + "\n")

@@ -32,9 +32,14 @@ def emit(rows: Sequence[Mapping[str, object]], flat: Mapping[str, object], json_
     """Print the table; write ``flat`` (key -> number/string, units in key names) to ``json_path`` if given."""
     print(format_table(rows, title))
     if json_path is not None:
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(dict(flat), indent=2, sort_keys=True) + "\n")
-        print(f"wrote {json_path}")
+        write_json(json_path, flat)
+
+
+def write_json(path: Path, flat: Mapping[str, object]) -> None:
+    """A benchmark's flat results as sorted, indented JSON (folders made as needed)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(dict(flat), indent=2, sort_keys=True) + "\n")
+    print(f"wrote {path}")
 
 
 def _fmt(value: object) -> str:

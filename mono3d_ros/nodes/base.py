@@ -152,7 +152,7 @@ class PerceptionNode(Node):
         self._algorithm_status = "not configured"
         self._algorithm_lock = threading.Lock()
         self._stats = NodeStats()
-        self._bad_loggers: dict[str, Any] = {}
+        self._throttled_loggers: dict[str, Any] = {}
         self._last_skip = ""
         self._entities: list[Any] = []  # publishers, subscriptions, timers made by _start
         self._worker: threading.Thread | None = None
@@ -364,9 +364,9 @@ class PerceptionNode(Node):
 
     def _warn(self, key: str, text: str) -> None:
         """Log ``text`` once, then at most once per ``log_throttle_s`` for the same ``key``."""
-        if key not in self._bad_loggers:  # one child logger per key: rclpy throttles per logger
-            self._bad_loggers[key] = self.get_logger().get_child(key)
-        self._bad_loggers[key].warning(text, throttle_duration_sec=self.params["log_throttle_s"])
+        if key not in self._throttled_loggers:  # one child logger per key: rclpy throttles per logger
+            self._throttled_loggers[key] = self.get_logger().get_child(key)
+        self._throttled_loggers[key].warning(text, throttle_duration_sec=self.params["log_throttle_s"])
 
     # ---- diagnostics -------------------------------------------------------------------------------
 
