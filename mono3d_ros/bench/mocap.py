@@ -11,7 +11,8 @@ Writes one PNG per sequence (``--png-dir``): the image with the projected full-p
 the body and the deformed scene near it.
 
 Speed only: ``--variants full --frames 4`` (seconds are medians of the warm frames; the machine's load average
-is printed and stored next to them).
+is printed and stored next to them; ``cpu_s`` is the process CPU time per frame, which other jobs on the machine
+disturb less than the wall-clock seconds; ``--threads`` caps torch, OpenMP and BLAS threads).
 
 Sequences: ``--sequences motion[:target][@room],...`` (default three different rooms: sitting into a sofa,
 lying on a bed, sitting into a beanbag); every field of the simulator's configuration is an option
@@ -45,7 +46,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--variants", default=",".join(VARIANTS), help=f"subset of {','.join(VARIANTS)}")
     parser.add_argument("--png-dir", type=Path, default=Path("out/bench_mocap"), help="where the PNGs go")
-    parser.add_argument("--threads", type=int, default=2, help="torch threads")
+    parser.add_argument("--threads", type=int, default=2,
+                        help="threads of torch and of the OpenMP/BLAS pools (KD-tree queries, LAPACK)")
     for group, cls in GROUPS.items():
         options = parser.add_argument_group(f"simulator {group}")
         for f in dataclasses.fields(cls):
@@ -146,6 +148,15 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"unknown variants {sorted(unknown)}; expected {VARIANTS}")
     configs = _sequence_configs(args)
     torch.set_num_threads(args.threads)
+    from threadpoolctl import threadpool_limits
+
+    import mono3d_ros.mocap.scene  # noqa: F401  (loads pykdtree's OpenMP runtime first: the limits reach loaded ones)
+
+    with threadpool_limits(args.threads):
+        return _run(args, configs, variants)
+
+
+def _run(args: argparse.Namespace, configs, variants: list[str]) -> int:
     from mono3d_ros.body import load_body_model
     from mono3d_ros.mocap.fit_initial import InitialFitter
     from mono3d_ros.mocap.pipeline import MoCapPipeline
@@ -172,12 +183,12 @@ def run(args: argparse.Namespace) -> int:
             for p, params in enumerate(cold):
                 pipe.warm_start(p, params)
             for i, frame in enumerate(frames):
-                t = time.perf_counter()
+                t, cpu = time.perf_counter(), time.process_time()
                 result = pipe.process(frame.coco17, frame.mask)
-                total = time.perf_counter() - t
+                total, cpu = time.perf_counter() - t, time.process_time() - cpu
                 per_variant[variant].append(_frame_metrics(result, frame, scene.vertices, scene.faces))
                 if i > 0:
-                    for stage, s in {**result.seconds, "total": total}.items():
+                    for stage, s in {**result.seconds, "total": total, "cpu": cpu}.items():
                         seconds[variant].setdefault(stage, []).append(s)
             if variant == "full":
                 _png(args.png_dir / f"{name}.png", frames[-1], result, seq.camera, scene)
