@@ -196,15 +196,23 @@ def _bn_stats(net):
     return torch.cat([m.running_mean for m in net.modules() if isinstance(m, torch.nn.BatchNorm2d)])
 
 
-@pytest.mark.parametrize("update", [False, True])
-def test_bn_statistics_stay_the_source_ones_unless_asked(ckpts, update):
+@pytest.mark.parametrize("bn_stats", ["frozen", "student", "shared"])
+def test_bn_statistics_stay_the_source_ones_unless_asked(ckpts, bn_stats):
+    """frozen: every branch keeps the source statistics; student: only the student's adapt; shared: the
+    teacher and the frozen branch normalise with the student's; reset() brings the source statistics back."""
     sup, ss = ckpts
-    tta = DepthTTA(TTAConfig(camera_height_m=1.5, lr=1e-3, update_bn_stats=update), sup, ss)
+    tta = DepthTTA(TTAConfig(camera_height_m=1.5, lr=1e-3, bn_stats=bn_stats), sup, ss)
     source_stats = _bn_stats(tta.reference).clone()
     for i, img in enumerate(frames(3, seed=5)):
         tta.process(img, CAM, i * 100_000_000)
-    assert not torch.equal(flat(tta.student), flat(tta.reference))          # the weights did adapt
-    assert torch.equal(_bn_stats(tta.student), source_stats) != update     # statistics frozen by default
+    source_weights = flat(DepthTTA(TTAConfig(camera_height_m=1.5), sup, ss).reference)
+    assert not torch.equal(flat(tta.student), source_weights)                  # the weights did adapt
+    assert torch.equal(flat(tta.reference), source_weights)                    # the frozen branch's did not
+    assert torch.equal(_bn_stats(tta.student), source_stats) == (bn_stats == "frozen")
+    for other in (tta.teacher, tta.reference):
+        assert torch.equal(_bn_stats(other), source_stats) == (bn_stats != "shared")
+    tta.reset()
+    assert torch.equal(_bn_stats(tta.student), source_stats) and torch.equal(_bn_stats(tta.reference), source_stats)
 
 
 @pytest.mark.parametrize("reg_label", ["reference", "teacher"])

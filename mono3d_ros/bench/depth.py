@@ -30,7 +30,7 @@ from mono3d_ros.bench.report import add_json_argument, emit, format_table, write
 from mono3d_ros.camera import PinholeCamera
 from mono3d_ros.depth.checkpoint import DepthCheckpoint, load_checkpoint
 from mono3d_ros.depth.metrics import METRIC_NAMES, MetricMean, evaluate_depth
-from mono3d_ros.depth.tta import DepthTTA, TTAConfig
+from mono3d_ros.depth.tta import BN_STATS, DepthTTA, TTAConfig
 from mono3d_ros.errors import UserError
 
 WEIGHTS = Path(__file__).resolve().parent.parent / "weights"
@@ -49,7 +49,10 @@ ROWS: dict[str, dict] = {
     "both_pseudo": dict(consistency=False, ema=False),
     "consistency": dict(ema=False),
     "full": dict(),
-    "full_bn_update": dict(update_bn_stats=True),  # the authors' train-mode BN (not a thesis row; for comparison)
+    # not thesis rows: BatchNorm statistics (TTAConfig.bn_stats) and the authors' reg-label value
+    "full_bn_update": dict(bn_stats="student"),  # the authors' train-mode BN: only student and self-sup branch
+    "full_bn_shared": dict(bn_stats="shared"),   # ... and the labels' branches under the student's statistics
+    "bn_stats_only": dict(bn_stats="shared", lr=0.0),  # statistics adapt, weights do not (AdaBN-like)
     "full_teacher_reg": dict(reg_label="teacher"),  # the authors' code: reg label value D_t (not a thesis row)
 }
 
@@ -70,9 +73,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speed-frames", type=int, default=50)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--channels-last", action="store_true", help="run the networks in NHWC memory format")
-    parser.add_argument("--bn-update", action="store_true",
-                        help="update BatchNorm statistics during adaptation, batch 1, as the authors' code "
-                             "(default: frozen source statistics)")
+    parser.add_argument("--bn-stats", choices=BN_STATS, default=TTAConfig.bn_stats,
+                        help="BatchNorm running statistics of the base configuration: frozen (source), student "
+                             "(train mode in the update steps, batch 1, as the authors' code), shared (also used "
+                             "by the EMA teacher and the frozen branch)")
     parser.add_argument("--parts", default=",".join(PARTS),
                         help=f"comma-separated parts to run ({', '.join(PARTS)}); 'speed' alone renders only "
                              "--speed-frames source frames (quick re-run on a quiet machine)")
@@ -276,7 +280,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--frames must be at least 2")
     sup, selfsup = load_checkpoint(args.sup), load_checkpoint(args.selfsup)
     base = TTAConfig(lr=args.lr, steps=args.steps, delayed=args.delayed, channels_last=args.channels_last,
-                     update_bn_stats=args.bn_update)
+                     bn_stats=args.bn_stats)
     specs = args.domain or list(DEFAULT_DOMAINS)
     shifted = parts & {"ablation", "continual"}
     print(f"rendering {len(specs) if shifted else 0} shifted domains"
@@ -302,7 +306,7 @@ def run(args: argparse.Namespace) -> int:
                        speed["adapt_predict_ms_median"] <= 200))
     title = (f"depth TTA ablation (absRel..a3 without median scaling; *_med with it), {args.frames} frames/domain, "
              f"lr {args.lr}, steps {args.steps}, {'delayed' if args.delayed else 'pair'} mode, "
-             f"BN statistics {'updated' if args.bn_update else 'frozen'}")
+             f"BN statistics {args.bn_stats} (rows full_bn_*, bn_stats_only: their own)")
     lines += [f"[{'PASS' if ok else 'FAIL'}] {text}" for text, ok in checks]
     if "continual" in parts:
         lines.append(f"accumulated RMSE plot: {args.plot}")

@@ -56,6 +56,7 @@ from mono3d_ros.errors import UserError
 
 STATE_FORMAT = "mono3d_ros.depth_tta"
 STATE_VERSION = 1
+BN_STATS = ("frozen", "student", "shared")
 
 
 @dataclass
@@ -81,7 +82,10 @@ class TTAConfig:
     delayed: bool = False                  # (t-1, t, t+1) pairing, output one frame late
     top_ignore_fraction: float = 0.3
     min_label_depth_m: float = 1.0
-    update_bn_stats: bool = False          # True: BN in train mode during the update steps, as the authors' code
+    bn_stats: str = "frozen"               # BatchNorm running statistics: "frozen" (source), "student" (train
+                                           # mode in the update steps, as the authors' code: student and self-sup
+                                           # branch), "shared" (as "student", and the EMA teacher and frozen
+                                           # branch normalise with the student's statistics too)
     max_gap_s: float = 1.0                 # a larger or negative time step resets the frame pair
     drop_factor: float = 2.5               # a step > drop_factor x median step counts as dropped frames
     explode_factor: float = 20.0           # loss > explode_factor x median recent loss -> roll back
@@ -94,6 +98,8 @@ class TTAConfig:
     def __post_init__(self) -> None:
         if self.output_resolution not in ("input", "network"):
             raise UserError(f"output_resolution must be 'input' or 'network', got {self.output_resolution!r}")
+        if self.bn_stats not in BN_STATS:
+            raise UserError(f"bn_stats must be one of {', '.join(BN_STATS)}, got {self.bn_stats!r}")
         if self.reg_label not in ("reference", "teacher"):
             raise UserError(f"reg_label must be 'reference' or 'teacher', got {self.reg_label!r}")
         if self.rollback_to not in ("ema", "source"):
@@ -117,6 +123,15 @@ def ema_update(teacher: torch.nn.Module, student: torch.nn.Module, decay: float)
     """``theta_t <- decay theta_t + (1 - decay) theta_s`` over parameters (buffers are left alone)."""
     for t, s in zip(teacher.parameters(), student.parameters()):
         t.mul_(decay).add_(s.detach(), alpha=1 - decay)
+
+
+@torch.no_grad()
+def copy_bn_stats(source: torch.nn.Module, *targets: torch.nn.Module) -> None:
+    """Copy BatchNorm running statistics (buffers only) from ``source`` into same-architecture ``targets``."""
+    buffers = dict(source.named_buffers())
+    for target in targets:
+        for name, buf in target.named_buffers():
+            buf.copy_(buffers[name])
 
 
 def consistency_masks(d_teacher: torch.Tensor, d_ss: torch.Tensor, d_ref: torch.Tensor, threshold: float,
@@ -164,11 +179,13 @@ class DepthTTA:
                             "(or switch off selfsup_pseudo and adapt_selfsup)")
         self._memory_format = torch.channels_last if config.channels_last else torch.contiguous_format
         self.reference = self._prepare(sup.build_depth()).eval().requires_grad_(False)
+        self._source_state = copy.deepcopy(self.reference.state_dict())  # "shared" changes the reference's BN buffers
         self.reset()
 
     # ----------------------------------------------------------------------------------------------- state
     def reset(self) -> None:
-        """Back to the source weights; forget frames, optimiser state and loss history."""
+        """Back to the source weights and statistics; forget frames, optimiser state and loss history."""
+        self.reference.load_state_dict(self._source_state)
         self.student = copy.deepcopy(self.reference).requires_grad_(True)
         self.teacher = copy.deepcopy(self.reference)
         self.opt_sup = torch.optim.Adam(self.student.parameters(), lr=self.config.lr)
@@ -327,7 +344,7 @@ class DepthTTA:
 
     def _train_mode(self, *nets: torch.nn.Module) -> None:
         for net in nets:
-            net.train(self.config.update_bn_stats)
+            net.train(self.config.bn_stats != "frozen")
 
     def _adapt_selfsup(self, frame: _Frame, sources: dict[int, torch.Tensor], stats: dict) -> None:
         if self._objective is None:
@@ -355,6 +372,8 @@ class DepthTTA:
     def _pseudo_labels(self, x: torch.Tensor, stats: dict
                        ) -> tuple[list[tuple[torch.Tensor, torch.Tensor]], torch.Tensor]:
         c = self.config
+        if c.bn_stats == "shared":
+            copy_bn_stats(self.student, self.teacher, self.reference)
         with torch.no_grad():
             d_teacher = (self.teacher if c.ema else self.student.eval()).predict(x)
             d_ref = self.reference.predict(x)
@@ -404,9 +423,10 @@ class DepthTTA:
         c = self.config
         use_ema = not to_source and c.ema and c.rollback_to == "ema" \
             and all(torch.isfinite(p).all() for p in self.teacher.parameters())
-        self.student.load_state_dict((self.teacher if use_ema else self.reference).state_dict())
+        self.student.load_state_dict(self.teacher.state_dict() if use_ema else self._source_state)
         if not use_ema:
-            self.teacher.load_state_dict(self.reference.state_dict())
+            self.teacher.load_state_dict(self._source_state)
+            self.reference.load_state_dict(self._source_state)
         self.opt_sup = torch.optim.Adam(self.student.parameters(), lr=c.lr)
         self._losses.clear()
         self.rollbacks += 1
