@@ -12,12 +12,12 @@ the neutral 0.5 (phenotypes live in [0, 1]; ``betas`` are clamped to [-0.5, 0.5]
 from __future__ import annotations
 
 import numpy as np
-import roma
 import torch
 
-from mono3d_ros.body.base import JOINTS, LANDMARKS, POSE_JOINTS, BodyModel, BodyOutput, BodyParams, place
+from mono3d_ros.body.base import JOINTS, LANDMARKS, POSE_JOINTS, BodyModel, BodyOutput, BodyParams
 from mono3d_ros.body.base import vertex_normals
 from mono3d_ros.body.parts import segment_parts
+from mono3d_ros.body.rotations import rotvec_to_rotmat
 
 # Our joint name -> anny bone label.  anny's twist bones (upperleg02, lowerarm02, ...) and the second and third
 # neck bones stay at rest; spine1..3 are its lumbar, lower-thoracic and upper-thoracic bones.
@@ -54,9 +54,30 @@ def _part_of_bone(label: str) -> str | None:
     return None  # root, pelvis, spine, clavicle: torso family
 
 
+def _jump_tables(parent: list[int]) -> list[list[int]]:
+    """Ancestor tables for pointer jumping over the joint tree, with a sentinel joint ``len(parent)`` above the
+    root: table i maps each joint to its ancestor 2^i levels up (or the sentinel), as many tables as the depth
+    needs."""
+    n = len(parent)
+    up = [p if p >= 0 else n for p in parent] + [n]
+    depth = [0] * n
+    for k in range(1, n):
+        depth[k] = depth[parent[k]] + 1
+    tables = []
+    while 2 ** len(tables) <= max(depth):
+        tables.append(up)
+        up = [up[j] for j in up]
+    return tables
+
+
 class AnnyBody(BodyModel):
     """anny behind :class:`BodyModel` (float32).  anny's shape-dependent part (blendshapes, bone orientations: most
-    of its cost) is evaluated once per ``betas`` value that needs no gradient; ``vertex_ids`` skins only those."""
+    of its cost) is evaluated once per ``betas`` value that needs no gradient; ``vertex_ids`` skins only those.
+
+    The pose part runs on every optimiser step, where the cost is the number of small tensor operations, not
+    their size: all 20 rotations in one call, the chain of joint rotations by pointer jumping (3 batched products
+    instead of one per joint), the translations of all joints as one product with the ancestor matrix, and the
+    global rotation and the pelvis placement folded into the 20 joint transforms."""
 
     num_betas = 6
 
@@ -89,6 +110,13 @@ class AnnyBody(BodyModel):
         self.joint_parent = [-1] + [driving_joint(self.model.bone_parents[labels.index(ANNY_BONES[j])])
                                     for j in JOINTS[1:]]
         assert all(p < k for k, p in enumerate(self.joint_parent)), "JOINTS must list parents first"
+        self.register_buffer("jumps", torch.tensor(_jump_tables(self.joint_parent)))
+        self.register_buffer("parent_or_sentinel", self.jumps[0, : len(JOINTS)].clone())
+        ancestors = torch.eye(len(JOINTS))  # [k, j] = 1 when joint j is k or one of its ancestors
+        for k in range(1, len(JOINTS)):
+            ancestors[k] += ancestors[self.joint_parent[k]]
+        self.register_buffer("ancestors", ancestors)
+        self._rows_cache: tuple | None = None
         self._cache_key, self._cache = None, None
         self.register_buffer("faces", self.model.faces.to(torch.int64))
         self.phenotype_labels = list(self.model.phenotype_labels)
@@ -141,22 +169,34 @@ class AnnyBody(BodyModel):
             landmarks = self.landmark_weights @ blend[:, self.landmark_ids]
             self._cache_key, self._cache = key, (blend, landmarks, heads)
         blend, landmarks, heads = self._cache
-        return (blend if ids is self.all_ids else blend[:, ids]), landmarks, heads
+        return (blend if ids is self.all_ids else self._rows(blend, ids)), landmarks, heads
+
+    def _rows(self, blend: torch.Tensor, ids: torch.Tensor) -> torch.Tensor:
+        """``blend[:, ids]``, kept while ``blend`` and ``ids`` repeat (an optimiser's steps ask for the same rows)."""
+        last = self._rows_cache
+        if last is not None and last[0] is blend and last[1].shape == ids.shape and torch.equal(last[1], ids):
+            return last[2]
+        rows = blend[:, ids]
+        self._rows_cache = (blend, ids.clone(), rows)
+        return rows
 
     def forward(self, params: BodyParams, vertex_ids: torch.Tensor | None = None) -> BodyOutput:
-        B = params.batch_size
-        C = self.C
-        R = C.T @ roma.rotvec_to_rotmat(params.body_pose.to(torch.float32)) @ C  # anny axes ('local-ref')
+        B, J, C = params.batch_size, len(JOINTS), self.C
         ids = self.all_ids if vertex_ids is None else torch.as_tensor(vertex_ids, dtype=torch.int64)
         vertex_rows, landmark_rows, heads = self._reference(params.betas, ids)
-        rotations, translations = [torch.eye(3).expand(B, 3, 3)], [torch.zeros(B, 3)]
-        for k in range(1, len(JOINTS)):
-            Rk, qk, p = R[:, k - 1], heads[:, k], self.joint_parent[k]
-            rotations.append(rotations[p] @ Rk)
-            translations.append((rotations[p] @ (qk - (Rk @ qk[..., None])[..., 0])[..., None])[..., 0] + translations[p])
-        A, t = torch.stack(rotations, 1), torch.stack(translations, 1)  # (B, 20, 3, 3), (B, 20, 3)
-        S = torch.cat([A, t[..., None]], -1).transpose(-1, -2).reshape(B, -1, 3) @ C.T  # (B, 80, 3), canonical
-        joints = ((A @ heads[..., None])[..., 0] + t) @ C.T
-        pelvis = joints[:, 0]
-        vertices, joints, landmarks = place(pelvis, params, vertex_rows @ S, joints, landmark_rows @ S)
-        return BodyOutput(vertices=vertices, joints=joints, landmarks=landmarks)
+        # C^T R(r) C = R(C^T r): the pose in anny's axes ('local-ref'); the global orientation in the same call
+        R = rotvec_to_rotmat(torch.cat([params.global_orient[:, None], params.body_pose @ C], 1).to(torch.float32))
+        eye = torch.eye(3).expand(B, 1, 3, 3)
+        A = torch.cat([eye, R[:, 1:], eye], 1)  # local rotations: root (identity), posed joints, sentinel
+        for jump in self.jumps:  # afterwards A_k = product of the local rotations from the root down to k
+            A = A[:, jump] @ A
+        # posing k by R_k about its head q_k: S_k x = A_k x + t_k, t_k = t_parent + (A_parent - A_k) q_k
+        q = heads[..., None]
+        Aq = (A[:, :J] @ q)[..., 0]
+        t = self.ancestors @ ((A[:, self.parent_or_sentinel] @ q)[..., 0] - Aq)
+        G = (R[:, 0] @ C).transpose(1, 2)  # (row vectors) anny frame -> canonical -> global rotation
+        joints = (Aq + t) @ G
+        offset = (params.transl - joints[:, 0])[:, None]  # the pelvis to transl
+        S = torch.cat([A[:, :J], t[..., None]], -1).transpose(-1, -2).reshape(B, -1, 3) @ G  # (B, 80, 3)
+        return BodyOutput(vertices=vertex_rows @ S + offset, joints=joints + offset,
+                          landmarks=landmark_rows @ S + offset)

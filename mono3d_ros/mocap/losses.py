@@ -2,9 +2,9 @@
 from __future__ import annotations
 
 import numpy as np
-import roma
 import torch
 
+from mono3d_ros.body.rotations import rotvec_to_rotmat
 from mono3d_ros.mocap.projection import project
 from mono3d_ros.mocap.robust import gmof, gmof_unscaled
 from mono3d_ros.mocap.scene import LocalScene
@@ -33,7 +33,7 @@ def reprojection_error_px(keypoints_3d: torch.Tensor, target: torch.Tensor, K: t
 
 def orientation_change(global_orient: torch.Tensor, previous: torch.Tensor) -> torch.Tensor:
     """(B,) squared Frobenius distance of the rotation matrices (smooth, no wrap-around of the angle)."""
-    return (roma.rotvec_to_rotmat(global_orient) - roma.rotvec_to_rotmat(previous)).square().sum((-1, -2))
+    return (rotvec_to_rotmat(global_orient) - rotvec_to_rotmat(previous)).square().sum((-1, -2))
 
 
 def seen_contact(vertices: torch.Tensor, hits: torch.Tensor, rho: float = 0.05) -> torch.Tensor:

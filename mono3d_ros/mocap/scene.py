@@ -91,8 +91,28 @@ class SceneMesh:
         return np.array([0.0, -1.0, 0.0])
 
     def deformed(self, vertices: np.ndarray) -> "SceneMesh":
-        """The same scene with new vertex positions (topology and labels kept)."""
-        return SceneMesh(vertices, self.faces, self.labels, self.deformable)
+        """The same scene with new vertex positions (topology and labels kept).  Where only a region moved (a
+        deformation), the normals are recomputed around it only: trimesh's angle-weighted normals of the vertices of
+        the faces at the moved vertices, from all of their faces, the rest copied (a full recomputation on a room
+        of 70k faces costs ~40 ms per deformation)."""
+        out = SceneMesh(vertices, self.faces, self.labels, self.deformable)
+        moved = np.zeros(len(self.vertices), dtype=bool)
+        moved[(out.vertices != self.vertices).any(1)] = True
+        if moved.sum() < len(moved) // 4:
+            out.__dict__["normals"] = self._normals_around(out.vertices, moved)
+        return out
+
+    def _normals_around(self, vertices: np.ndarray, moved: np.ndarray) -> np.ndarray:
+        """Normals of the mesh with ``vertices`` given that only the ``moved`` (N,) bool vertices differ from ours."""
+        affected = np.zeros_like(moved)
+        affected[self.faces[moved[self.faces].any(1)]] = True
+        faces = self.faces[affected[self.faces].any(1)]
+        used, local = np.unique(faces, return_inverse=True)
+        normals = self.normals.copy()
+        sub = trimesh.Trimesh(vertices[used], local.reshape(-1, 3), process=False).vertex_normals
+        keep = affected[used]
+        normals[used[keep]] = sub[keep]
+        return normals
 
 
 def behind_surface(points: np.ndarray, surface_points: np.ndarray, surface_normals: np.ndarray) -> np.ndarray:
