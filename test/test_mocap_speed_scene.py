@@ -1,0 +1,45 @@
+"""The faster scene queries (docs/mocap_speed.md) give what the plain ones give."""
+import numpy as np
+import trimesh
+from scipy.spatial import cKDTree
+
+from mono3d_ros.labels import INDOOR_ID
+from mono3d_ros.mocap.scene import SceneMesh, VertexTree
+
+
+def bumpy_scene(n: int = 30) -> SceneMesh:
+    """A wavy n x n grid, 5 cm apart, labelled sofa."""
+    x, y = np.meshgrid(np.arange(n) * 0.05, np.arange(n) * 0.05, indexing="ij")
+    v = np.column_stack([x.ravel(), y.ravel(), 0.03 * np.sin(7 * x.ravel()) * np.cos(5 * y.ravel())])
+    idx = np.arange(n * n).reshape(n, n)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    faces = np.concatenate([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
+    return SceneMesh(v, faces, np.full(len(v), INDOOR_ID["sofa"]))
+
+
+def test_vertex_tree_matches_ckdtree_bounded_and_unbounded():
+    rng = np.random.default_rng(0)
+    vertices = rng.uniform(-1, 1, (3000, 3))
+    points = rng.uniform(-1.5, 1.5, (2000, 3))
+    tree, reference = VertexTree(vertices), cKDTree(vertices)
+    for bound in (np.inf, 0.05):
+        d, i = tree.query(points, bound)
+        d_ref, i_ref = reference.query(points, distance_upper_bound=bound)
+        np.testing.assert_array_equal(i, i_ref)
+        np.testing.assert_allclose(d, d_ref, rtol=1e-12)
+        assert i.dtype == np.int64
+    assert np.isinf(d).any() and (i[np.isinf(d)] == len(vertices)).all()  # misses as cKDTree marks them
+    d, i = tree.query(np.zeros((0, 3)))
+    assert d.shape == i.shape == (0,)
+
+
+def test_deformed_scene_normals_equal_a_full_recomputation():
+    scene = bumpy_scene()
+    scene.normals  # the undeformed scene's normals are what the deformed one starts from
+    v = scene.vertices.copy()
+    moved = np.flatnonzero(np.linalg.norm(v[:, :2] - [0.7, 0.7], axis=1) < 0.2)
+    v[moved, 2] -= 0.04 * np.random.default_rng(1).uniform(0.5, 1.0, len(moved))
+    deformed = scene.deformed(v)
+    full = trimesh.Trimesh(v, scene.faces, process=False).vertex_normals
+    np.testing.assert_allclose(deformed.normals, full, atol=1e-12)
+    assert not np.allclose(deformed.normals[moved], scene.normals[moved], atol=1e-3)  # they did change
