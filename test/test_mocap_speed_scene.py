@@ -43,3 +43,25 @@ def test_deformed_scene_normals_equal_a_full_recomputation():
     full = trimesh.Trimesh(v, scene.faces, process=False).vertex_normals
     np.testing.assert_allclose(deformed.normals, full, atol=1e-12)
     assert not np.allclose(deformed.normals[moved], scene.normals[moved], atol=1e-3)  # they did change
+
+
+def test_arap_local_step_operators_equal_the_per_edge_sums():
+    from mono3d_ros.mocap.deform import ArapRegion, _best_rotations
+
+    scene = bumpy_scene(12)
+    free = np.zeros(len(scene.vertices), dtype=bool)
+    free[np.linalg.norm(scene.vertices[:, :2] - [0.3, 0.3], axis=1) < 0.2] = True
+    region = ArapRegion(scene.vertices, scene.faces, free)
+    rng = np.random.default_rng(2)
+    p = region.rest + rng.normal(0, 0.01, region.rest.shape)
+    w, i, j = region.W.data, region.W.row, region.W.col
+    r = region.rest[i] - region.rest[j]
+    cov = np.zeros((len(p), 3, 3))
+    np.add.at(cov, i, w[:, None, None] * np.einsum("ea,eb->eab", r, p[i] - p[j]))
+    n = len(p)
+    np.testing.assert_allclose((region.cov_op @ p).reshape(3, n, 3).transpose(1, 0, 2), cov, atol=1e-14)
+    R = _best_rotations(cov)
+    b = np.zeros((n, 3))
+    np.add.at(b, i, 0.5 * w[:, None] * np.einsum("eab,eb->ea", R[i] + R[j], r))
+    fast = np.einsum("ic,iac->ia", region.rhs_self, R) + region.rhs_op @ R.transpose(2, 0, 1).reshape(3 * n, 3)
+    np.testing.assert_allclose(fast, b, atol=1e-14)

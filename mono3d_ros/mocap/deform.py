@@ -56,10 +56,23 @@ class ArapRegion:
         self.f, self.c = f, c
         self.L_fc = L[f][:, c]
         self.solve_ff = factorized(L[f][:, f].tocsc()) if len(f) else None
-        self.edges = self.rest[self.W.row] - self.rest[self.W.col]  # p_i - p_j per directed edge
-        # sums over the directed edges leaving each vertex, as one sparse product
-        n_edges = len(self.W.row)
-        self.gather = sp.csr_matrix((np.ones(n_edges), (self.W.row, np.arange(n_edges))), shape=(len(self.rest), n_edges))
+        self._local_step_operators()
+
+    def _local_step_operators(self) -> None:
+        """Both halves of the local step as sparse products on the sub-mesh, built once per region (per-edge outer
+        products and sums over the edges were most of an iteration's time besides the SVDs).  Over the directed
+        edges e = (i, j) with weight w_e and rest vector r_e = rest_i - rest_j:
+        covariance  S_i = sum_e w_e r_e (p_i - p_j)^T: S[:, a, :] = rows a n .. (a + 1) n of ``cov_op`` @ p;
+        right side  b_i = sum_e w_e / 2 (R_i + R_j) r_e = sum_c h_ic R_i[:, c] + sum_e w_e / 2 R_j r_e, the second
+        sum as ``rhs_op`` @ (R[:, :, c] stacked over c)."""
+        n, (w, i, j) = len(self.rest), (self.W.data, self.W.row, self.W.col)
+        wr = w[:, None] * (self.rest[i] - self.rest[j])  # (m, 3)
+        a = np.repeat(np.arange(3), len(w))
+        rows, cols, vals = a * n + np.tile(i, 3), np.tile(i, 3), wr.T.ravel()
+        self.cov_op = sp.csr_matrix((np.r_[vals, -vals], (np.r_[rows, rows], np.r_[cols, np.tile(j, 3)])),
+                                    shape=(3 * n, n))
+        self.rhs_self = np.column_stack([np.bincount(i, 0.5 * wr[:, c], minlength=n) for c in range(3)])
+        self.rhs_op = sp.csr_matrix((0.5 * vals, (np.tile(i, 3), a * n + np.tile(j, 3))), shape=(n, 3 * n))
 
     def solve(self, positions: np.ndarray, iterations: int = 10) -> np.ndarray:
         """Deformed copy of the full mesh ``positions`` (N, 3): the constrained vertices of the region are read
@@ -67,13 +80,10 @@ class ArapRegion:
         out = np.array(positions, dtype=np.float64)
         if self.solve_ff is None:
             return out
-        p = out[self.ids]
-        w, i, j = self.W.data, self.W.row, self.W.col
+        p, n = out[self.ids], len(self.rest)
         for _ in range(iterations):
-            moved = p[i] - p[j]
-            cov = self.gather @ (w[:, None, None] * np.einsum("ea,eb->eab", self.edges, moved)).reshape(-1, 9)
-            R = _best_rotations(cov.reshape(-1, 3, 3))
-            b = self.gather @ (0.5 * w[:, None] * np.einsum("eab,eb->ea", R[i] + R[j], self.edges))
+            R = _best_rotations((self.cov_op @ p).reshape(3, n, 3).transpose(1, 0, 2))
+            b = np.einsum("ic,iac->ia", self.rhs_self, R) + self.rhs_op @ R.transpose(2, 0, 1).reshape(3 * n, 3)
             b_f = b[self.f] - self.L_fc @ p[self.c]
             p[self.f] = np.column_stack([self.solve_ff(b_f[:, k]) for k in range(3)])
         out[self.ids] = p
