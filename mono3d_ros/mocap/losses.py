@@ -33,7 +33,8 @@ def reprojection_error_px(keypoints_3d: torch.Tensor, target: torch.Tensor, K: t
 
 def orientation_change(global_orient: torch.Tensor, previous: torch.Tensor) -> torch.Tensor:
     """(B,) squared Frobenius distance of the rotation matrices (smooth, no wrap-around of the angle)."""
-    return (rotvec_to_rotmat(global_orient) - rotvec_to_rotmat(previous)).square().sum((-1, -2))
+    both = rotvec_to_rotmat(torch.stack([global_orient, previous.to(global_orient.dtype)]))
+    return (both[0] - both[1]).square().sum((-1, -2))
 
 
 def seen_contact(vertices: torch.Tensor, hits: torch.Tensor, rho: float = 0.05) -> torch.Tensor:
