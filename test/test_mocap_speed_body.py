@@ -71,3 +71,15 @@ def test_partial_forward_rows_equal_the_full_forward_and_follow_the_shape(body):
     other = params.replace(betas=params.betas + 0.1)  # new shape: the kept rows must not be reused
     assert torch.allclose(body(other, vertex_ids=ids).vertices, body(other).vertices[:, ids], atol=1e-6)
     assert not torch.allclose(body(other, vertex_ids=ids).vertices, full[:, ids], atol=1e-3)
+
+
+def test_vertices_are_skinned_when_read_and_keypoint_gradients_do_not_need_them(body):
+    params = random_params(body, 4, batch=1)
+    params.body_pose.requires_grad_(True)
+    body(params).landmarks.sum().backward()  # vertices never read
+    grad = params.body_pose.grad.clone()
+    params.body_pose.grad = None
+    out = body(params)
+    (out.landmarks.sum() + 0.0 * out.vertices.sum()).backward()
+    assert torch.allclose(params.body_pose.grad, grad, atol=1e-6)
+    assert torch.allclose(out.vertices, sequential_forward(body, params.detach())[0], atol=2e-6)

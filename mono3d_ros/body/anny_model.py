@@ -198,5 +198,5 @@ class AnnyBody(BodyModel):
         joints = (Aq + t) @ G
         offset = (params.transl - joints[:, 0])[:, None]  # the pelvis to transl
         S = torch.cat([A[:, :J], t[..., None]], -1).transpose(-1, -2).reshape(B, -1, 3) @ G  # (B, 80, 3)
-        return BodyOutput(vertices=vertex_rows @ S + offset, joints=joints + offset,
+        return BodyOutput(vertices=lambda: vertex_rows @ S + offset, joints=joints + offset,
                           landmarks=landmark_rows @ S + offset)

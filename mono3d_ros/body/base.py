@@ -17,6 +17,7 @@ Conventions (identical for every implementation, so fitters, priors and simulato
 from __future__ import annotations
 
 import abc
+from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
@@ -65,11 +66,20 @@ class BodyParams:
         return replace(self, **changes)
 
 
-@dataclass
 class BodyOutput:
-    vertices: torch.Tensor  # (B, V, 3)
-    joints: torch.Tensor  # (B, len(JOINTS), 3)
-    landmarks: torch.Tensor  # (B, len(LANDMARKS), 3)
+    """Posed bodies: ``vertices`` (B, V, 3) (or the rows asked for), ``joints`` (B, len(JOINTS), 3), ``landmarks``
+    (B, len(LANDMARKS), 3).  ``vertices`` may be given as a function, called when they are first read: a keypoint
+    fit reads only the landmarks, and skinning all vertices was a third of its forward and backward pass."""
+
+    def __init__(self, vertices: torch.Tensor | Callable[[], torch.Tensor], joints: torch.Tensor,
+                 landmarks: torch.Tensor) -> None:
+        self._vertices, self.joints, self.landmarks = vertices, joints, landmarks
+
+    @property
+    def vertices(self) -> torch.Tensor:
+        if callable(self._vertices):
+            self._vertices = self._vertices()
+        return self._vertices
 
     @property
     def coco17(self) -> torch.Tensor:
