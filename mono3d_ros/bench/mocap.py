@@ -150,7 +150,8 @@ def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads)
     from threadpoolctl import threadpool_limits
 
-    import mono3d_ros.mocap.scene  # noqa: F401  (loads pykdtree's OpenMP runtime first: the limits reach loaded ones)
+    # the limits reach the runtimes loaded by then: the pipeline's modules load pykdtree's and sklearn's OpenMP
+    import mono3d_ros.mocap.pipeline  # noqa: F401
 
     with threadpool_limits(args.threads):
         return _run(args, configs, variants)
