@@ -196,9 +196,9 @@ def _bn_stats(net):
     return torch.cat([m.running_mean for m in net.modules() if isinstance(m, torch.nn.BatchNorm2d)])
 
 
-@pytest.mark.parametrize("bn_stats", ["frozen", "student", "shared"])
+@pytest.mark.parametrize("bn_stats", ["frozen", "train", "follow"])
 def test_bn_statistics_stay_the_source_ones_unless_asked(ckpts, bn_stats):
-    """frozen: every branch keeps the source statistics; student: only the student's adapt; shared: the
+    """frozen: every branch keeps the source statistics; train: only the student's adapt; follow: the
     teacher and the frozen branch normalise with the student's; reset() brings the source statistics back."""
     sup, ss = ckpts
     tta = DepthTTA(TTAConfig(camera_height_m=1.5, lr=1e-3, bn_stats=bn_stats), sup, ss)
@@ -210,7 +210,7 @@ def test_bn_statistics_stay_the_source_ones_unless_asked(ckpts, bn_stats):
     assert torch.equal(flat(tta.reference), source_weights)                    # the frozen branch's did not
     assert torch.equal(_bn_stats(tta.student), source_stats) == (bn_stats == "frozen")
     for other in (tta.teacher, tta.reference):
-        assert torch.equal(_bn_stats(other), source_stats) == (bn_stats != "shared")
+        assert torch.equal(_bn_stats(other), source_stats) == (bn_stats != "follow")
     tta.reset()
     assert torch.equal(_bn_stats(tta.student), source_stats) and torch.equal(_bn_stats(tta.reference), source_stats)
 

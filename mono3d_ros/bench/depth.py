@@ -50,9 +50,9 @@ ROWS: dict[str, dict] = {
     "consistency": dict(ema=False),
     "full": dict(),
     # not thesis rows: BatchNorm statistics (TTAConfig.bn_stats) and the authors' reg-label value
-    "full_bn_update": dict(bn_stats="student"),  # the authors' train-mode BN: only student and self-sup branch
-    "full_bn_shared": dict(bn_stats="shared"),   # ... and the labels' branches under the student's statistics
-    "bn_stats_only": dict(bn_stats="shared", lr=0.0),  # statistics adapt, weights do not (AdaBN-like)
+    "full_bn_train": dict(bn_stats="train"),    # the authors' code: BN in train mode (batch 1) in the update steps
+    "full_bn_follow": dict(bn_stats="follow"),  # running statistics follow the stream, shared by the label branches
+    "bn_follow_only": dict(bn_stats="follow", lr=0.0),  # statistics follow the stream, weights do not (AdaBN-like)
     "full_teacher_reg": dict(reg_label="teacher"),  # the authors' code: reg label value D_t (not a thesis row)
 }
 
@@ -74,9 +74,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--channels-last", action="store_true", help="run the networks in NHWC memory format")
     parser.add_argument("--bn-stats", choices=BN_STATS, default=TTAConfig.bn_stats,
-                        help="BatchNorm running statistics of the base configuration: frozen (source), student "
-                             "(train mode in the update steps, batch 1, as the authors' code), shared (also used "
-                             "by the EMA teacher and the frozen branch)")
+                        help="BatchNorm running statistics of the base configuration: frozen (source), train "
+                             "(train mode in the update steps, batch 1, as the authors' code), follow (eval mode, "
+                             "each frame folded into the running statistics, used by every branch)")
+    parser.add_argument("--bn-momentum", type=float, default=TTAConfig.bn_momentum,
+                        help="running-statistics update rate when BatchNorm statistics adapt")
     parser.add_argument("--parts", default=",".join(PARTS),
                         help=f"comma-separated parts to run ({', '.join(PARTS)}); 'speed' alone renders only "
                              "--speed-frames source frames (quick re-run on a quiet machine)")
@@ -280,7 +282,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--frames must be at least 2")
     sup, selfsup = load_checkpoint(args.sup), load_checkpoint(args.selfsup)
     base = TTAConfig(lr=args.lr, steps=args.steps, delayed=args.delayed, channels_last=args.channels_last,
-                     bn_stats=args.bn_stats)
+                     bn_stats=args.bn_stats, bn_momentum=args.bn_momentum)
     specs = args.domain or list(DEFAULT_DOMAINS)
     shifted = parts & {"ablation", "continual"}
     print(f"rendering {len(specs) if shifted else 0} shifted domains"
@@ -306,7 +308,7 @@ def run(args: argparse.Namespace) -> int:
                        speed["adapt_predict_ms_median"] <= 200))
     title = (f"depth TTA ablation (absRel..a3 without median scaling; *_med with it), {args.frames} frames/domain, "
              f"lr {args.lr}, steps {args.steps}, {'delayed' if args.delayed else 'pair'} mode, "
-             f"BN statistics {args.bn_stats} (rows full_bn_*, bn_stats_only: their own)")
+             f"BN statistics {args.bn_stats} (rows full_bn_*, bn_follow_only: their own)")
     lines += [f"[{'PASS' if ok else 'FAIL'}] {text}" for text, ok in checks]
     if "continual" in parts:
         lines.append(f"accumulated RMSE plot: {args.plot}")

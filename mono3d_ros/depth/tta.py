@@ -47,6 +47,7 @@ import numpy as np
 import torch
 
 from mono3d_ros.camera import PinholeCamera
+from mono3d_ros.depth.bn_stats import copy_running_stats, follow_stream, set_momentum
 from mono3d_ros.depth.checkpoint import DepthCheckpoint, read_torch_file
 from mono3d_ros.depth.losses import silog_loss
 from mono3d_ros.depth.model import DepthNet, PoseNet
@@ -56,7 +57,7 @@ from mono3d_ros.errors import UserError
 
 STATE_FORMAT = "mono3d_ros.depth_tta"
 STATE_VERSION = 1
-BN_STATS = ("frozen", "student", "shared")
+BN_STATS = ("frozen", "train", "follow")
 
 
 @dataclass
@@ -82,10 +83,11 @@ class TTAConfig:
     delayed: bool = False                  # (t-1, t, t+1) pairing, output one frame late
     top_ignore_fraction: float = 0.3
     min_label_depth_m: float = 1.0
-    bn_stats: str = "frozen"               # BatchNorm running statistics: "frozen" (source), "student" (train
-                                           # mode in the update steps, as the authors' code: student and self-sup
-                                           # branch), "shared" (as "student", and the EMA teacher and frozen
-                                           # branch normalise with the student's statistics too)
+    bn_stats: str = "frozen"               # BatchNorm running statistics: "frozen" (source); "train" (train mode
+                                           # in the update steps, batch 1, as the authors' code); "follow" (eval
+                                           # mode, each frame folded into the running statistics, which the EMA
+                                           # teacher and the frozen branch use too: mono3d_ros.depth.bn_stats)
+    bn_momentum: float = 0.1               # running-statistics update rate when they adapt (PyTorch's default)
     max_gap_s: float = 1.0                 # a larger or negative time step resets the frame pair
     drop_factor: float = 2.5               # a step > drop_factor x median step counts as dropped frames
     explode_factor: float = 20.0           # loss > explode_factor x median recent loss -> roll back
@@ -104,6 +106,8 @@ class TTAConfig:
             raise UserError(f"reg_label must be 'reference' or 'teacher', got {self.reg_label!r}")
         if self.rollback_to not in ("ema", "source"):
             raise UserError(f"rollback_to must be 'ema' or 'source', got {self.rollback_to!r}")
+        if not 0 < self.bn_momentum <= 1:
+            raise UserError(f"bn_momentum must be in (0, 1], got {self.bn_momentum}")
         if self.steps < 0 or self.lr < 0 or not 0 <= self.ema_decay <= 1:
             raise UserError("steps and lr must be >= 0 and ema_decay in [0, 1]")
         if self.max_ref_ratio != 0 and self.max_ref_ratio <= 1:
@@ -123,15 +127,6 @@ def ema_update(teacher: torch.nn.Module, student: torch.nn.Module, decay: float)
     """``theta_t <- decay theta_t + (1 - decay) theta_s`` over parameters (buffers are left alone)."""
     for t, s in zip(teacher.parameters(), student.parameters()):
         t.mul_(decay).add_(s.detach(), alpha=1 - decay)
-
-
-@torch.no_grad()
-def copy_bn_stats(source: torch.nn.Module, *targets: torch.nn.Module) -> None:
-    """Copy BatchNorm running statistics (buffers only) from ``source`` into same-architecture ``targets``."""
-    buffers = dict(source.named_buffers())
-    for target in targets:
-        for name, buf in target.named_buffers():
-            buf.copy_(buffers[name])
 
 
 def consistency_masks(d_teacher: torch.Tensor, d_ss: torch.Tensor, d_ref: torch.Tensor, threshold: float,
@@ -240,6 +235,7 @@ class DepthTTA:
         self.frames_adapted = int(data.get("frames_adapted", 0))
 
     def _prepare(self, net: torch.nn.Module) -> torch.nn.Module:
+        set_momentum(net, self.config.bn_momentum)
         return net.to(self.device, memory_format=self._memory_format)
 
     def set_camera_height(self, height_m: float | None) -> None:
@@ -344,7 +340,7 @@ class DepthTTA:
 
     def _train_mode(self, *nets: torch.nn.Module) -> None:
         for net in nets:
-            net.train(self.config.bn_stats != "frozen")
+            net.train(self.config.bn_stats == "train")
 
     def _adapt_selfsup(self, frame: _Frame, sources: dict[int, torch.Tensor], stats: dict) -> None:
         if self._objective is None:
@@ -352,8 +348,9 @@ class DepthTTA:
             self._objective = PhotometricObjective(H, W, scales=self.config.photometric_scales).to(self.device)
         K = torch.as_tensor(frame.plan.net_camera.K, dtype=torch.float32, device=self.device)[None]
         self._train_mode(self.ss_depth, self.ss_pose)
-        for _ in range(self.config.steps):
-            loss, info = self._objective(self.ss_depth, self.ss_pose, frame.x, sources, K)
+        for step in range(self.config.steps):
+            with follow_stream(self.ss_depth, self.ss_pose, enabled=self.config.bn_stats == "follow" and step == 0):
+                loss, info = self._objective(self.ss_depth, self.ss_pose, frame.x, sources, K)
             if not torch.isfinite(loss):
                 self.ss_depth.load_state_dict(self.selfsup_ckpt.build_depth().state_dict())
                 self.ss_pose.load_state_dict(self.selfsup_ckpt.build_pose().state_dict())
@@ -372,8 +369,8 @@ class DepthTTA:
     def _pseudo_labels(self, x: torch.Tensor, stats: dict
                        ) -> tuple[list[tuple[torch.Tensor, torch.Tensor]], torch.Tensor]:
         c = self.config
-        if c.bn_stats == "shared":
-            copy_bn_stats(self.student, self.teacher, self.reference)
+        if c.bn_stats == "follow":
+            copy_running_stats(self.student, self.teacher, self.reference)
         with torch.no_grad():
             d_teacher = (self.teacher if c.ema else self.student.eval()).predict(x)
             d_ref = self.reference.predict(x)
@@ -397,9 +394,10 @@ class DepthTTA:
         """Update the student on this frame's pseudo labels; returns the frozen model's depth for the guard."""
         c = self.config
         labels, d_ref = self._pseudo_labels(x, stats)
-        for _ in range(c.steps):
+        for step in range(c.steps):
             self._train_mode(self.student)
-            pred = self.student.predict(x)
+            with follow_stream(self.student, enabled=c.bn_stats == "follow" and step == 0):
+                pred = self.student.predict(x)
             loss = sum(silog_loss(pred, label, mask) for label, mask in labels)
             value = float(loss.detach())
             recent = float(np.median(self._losses)) if len(self._losses) >= 10 else None
