@@ -65,3 +65,28 @@ def test_arap_local_step_operators_equal_the_per_edge_sums():
     np.add.at(b, i, 0.5 * w[:, None] * np.einsum("eab,eb->ea", R[i] + R[j], r))
     fast = np.einsum("ic,iac->ia", region.rhs_self, R) + region.rhs_op @ R.transpose(2, 0, 1).reshape(3 * n, 3)
     np.testing.assert_allclose(fast, b, atol=1e-14)
+
+
+def kabsch(S: np.ndarray) -> np.ndarray:
+    """The SVD reference: R = V U^T for S = U D V^T, the last column of U flipped where det < 0."""
+    U, _, Vt = np.linalg.svd(S)
+    flip = np.linalg.det(np.einsum("nji,nkj->nik", Vt, U)) < 0
+    U[flip, :, -1] *= -1
+    return np.einsum("nji,nkj->nik", Vt, U)
+
+
+def test_arap_rotations_equal_kabsch_including_flat_rings_and_reflections():
+    from mono3d_ros.mocap.deform import _best_rotations
+
+    rng = np.random.default_rng(3)
+    flat = rng.normal(size=(300, 6, 3)) * [1.0, 1.0, 0.0]  # rest edges of flat rings: rank-2 covariances
+    turn = np.linalg.qr(rng.normal(size=(300, 3, 3)))[0]
+    moved = np.einsum("nij,nkj->nki", turn, flat) + rng.normal(0, 0.05, flat.shape)
+    iso = np.zeros((5, 3, 3))
+    iso[:, 0, 0] = iso[:, 1, 1] = 1.0  # two equal singular values, one zero: R = I
+    general = rng.normal(size=(300, 3, 3))
+    for S in (general, np.einsum("nka,nkb->nab", flat, moved), iso, general * [[1.0], [1.0], [-1.0]]):
+        R = _best_rotations(S)
+        np.testing.assert_allclose(R, kabsch(S.copy()), atol=1e-10)
+        np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
+    np.testing.assert_array_equal(_best_rotations(np.zeros((3, 3, 3))), np.broadcast_to(np.eye(3), (3, 3, 3)))
