@@ -163,3 +163,49 @@ def test_stage3_deformation_with_the_true_body_recovers_the_simulated_dent(body)
     assert np.abs(shift[:, [0, 2]]).max() < 1e-6 and shift[:, 1].min() > 0.0
     err, undeformed = deformation_error_mm(d.scene.vertices, gt, scene.vertices)
     assert err < 0.5 * undeformed, (err, undeformed)
+
+
+def test_floor_scale_gives_the_height_that_keypoints_cannot(body):
+    """A 1.85 m person standing 3.5 m away; stage 1 sees only the image, which a neutral-shape (1.63 m) body
+    fits as well at 3.5 m / 1.14: the feet on the floor give the scale, :meth:`InitialFitter.rescaled` the shape
+    and the pipeline's first frame both (soles on the floor, the height to 2 %, the depth to 5 cm)."""
+    from mono3d_ros.mocap.depth_search import floor_scale
+    from mono3d_ros.mocap.fit_initial import InitialFitter, Stage1Config
+    from mono3d_ros.mocap.pipeline import MoCapPipeline, PipelineConfig
+
+    def height(params):
+        with torch.no_grad():
+            v = body(params.replace(global_orient=torch.zeros(1, 3), body_pose=torch.zeros_like(params.body_pose)))
+        return float(v.vertices[0, :, 1].max() - v.vertices[0, :, 1].min())
+
+    truth = upright(body, depth=3.5, height=0.3)
+    truth.betas[0, 4] = 0.22  # anny's height phenotype
+    scene = floor_under(body, truth, size=2.0, spacing=0.25)
+    with torch.no_grad():
+        out = body(truth)
+    soles = out.vertices[0, contact_ids(PartPriorContacts()(body, truth, out, scene.up()))].numpy()
+    assert floor_scale(scene, soles / 1.14) == pytest.approx(1.14, abs=1e-3)
+    assert floor_scale(scene, soles) == pytest.approx(1.0, abs=1e-3)
+    unlabelled = SceneMesh(scene.vertices, scene.faces, np.full(len(scene.labels), INDOOR_ID["sofa"]))
+    assert floor_scale(unlabelled, soles / 1.14) == 1.0  # no floor, no scale
+
+    small = truth.detach()
+    small.betas.zero_()
+    tall_m, small_m = height(truth), height(small)
+    small.transl = truth.transl * small_m / tall_m
+    grown = InitialFitter(body).rescaled(small, tall_m / small_m)
+    assert height(grown) == pytest.approx(tall_m, rel=0.02)
+    assert float(grown.transl[0, 2]) == pytest.approx(3.5, abs=0.01)
+
+    K = intrinsics(CAM)
+    kp = torch.cat([project(out.coco17, K)[0], torch.ones(17, 1)], 1).numpy()[None]
+    quick = Stage1Config(warm_iters=5)
+    result = {}
+    for scaled in (False, True):
+        pipe = MoCapPipeline(scene, CAM, body, PipelineConfig(stages=2, floor_scale=scaled, stage1=quick,
+                                                              stage2=Stage2Config(transl_iters=3, iters=3)))
+        pipe.warm_start(0, small)
+        result[scaled] = pipe.process(kp).people[0].stage_params["stage1"]
+    assert torch.equal(result[False].betas, small.betas)  # keypoints alone keep the shape
+    assert height(result[True]) == pytest.approx(tall_m, rel=0.02)
+    assert abs(float(result[True].transl[0].norm() - truth.transl[0].norm())) < 0.05

@@ -19,11 +19,13 @@ also scores pose hypotheses against the scene (:class:`mono3d_ros.mocap.pipeline
 :func:`out_of_surface_ratio` and :func:`push_out_of_rigid` are the last step of stage 3: the least slide towards the
 camera that takes the body out of the deformed furniture, then a push along the normal of a rigid surface the body
 is still in (feet in the floor).
+:func:`floor_scale` is the body scale a standing person's feet give (see there).
 """
 from __future__ import annotations
 
 import numpy as np
 
+from mono3d_ros.labels import INDOOR_ID
 from mono3d_ros.mocap.scene import SceneMesh
 
 
@@ -104,3 +106,24 @@ def push_out_of_rigid(scene: SceneMesh, body: np.ndarray, max_m: float = 0.05, p
     n = scene.normals[idx[inside]].mean(0)
     n /= max(np.linalg.norm(n), 1e-12)
     return min(float(np.percentile(-b[inside], percentile)), max_m) * n
+
+
+def floor_scale(scene: SceneMesh, feet: np.ndarray, low: float = 0.7, high: float = 1.3,
+                min_drop_m: float = 0.3) -> float:
+    """Ratio s by which a standing body (its sole points ``feet`` (N, 3), camera frame) must be scaled about the
+    camera centre for its lowest point to rest on the floor: s = floor height / lowest point height along the
+    scene's up direction, both measured from the camera.  Scaling about the camera leaves the image unchanged,
+    which is why keypoints cannot tell a small, near body from a tall, far one (stage 1 keeps the neutral
+    shape, 1.63 m on anny); the floor fixes where the feet are, so s is both the depth and the height ratio.
+    1 without a floor label, with feet less than ``min_drop_m`` below the camera (the ratio is ill-conditioned
+    there), or when s leaves [low, high]."""
+    floor = scene.labels == INDOOR_ID["floor"]
+    if not floor.any() or len(feet) == 0:
+        return 1.0
+    up = scene.up()
+    floor_h = float(np.median(scene.vertices[floor] @ up))
+    lowest = float(np.min(np.asarray(feet, np.float64) @ up))
+    if lowest > -min_drop_m or floor_h >= 0.0:
+        return 1.0
+    s = floor_h / lowest
+    return s if low <= s <= high else 1.0

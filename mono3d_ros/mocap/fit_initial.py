@@ -197,6 +197,27 @@ class InitialFitter:
             out.append(PersonFit(params, float(err[0]), loss, time.perf_counter() - start))
         return out
 
+    def rescaled(self, params: BodyParams, ratio: float, iters: int = 5) -> BodyParams:
+        """``params`` scaled by ``ratio`` about the camera centre (the image stays, see
+        :func:`~mono3d_ros.mocap.depth_search.floor_scale`): the pelvis at ``ratio`` x its position and the shape
+        fitted (L-BFGS on ``betas``, pose kept) so that the joints and landmarks around the pelvis are ``ratio``
+        x the current ones.  A body model's shape space is no uniform scale, so the next fit adapts the pose."""
+        one = torch.zeros(1, dtype=torch.int64)  # joints and landmarks only: no vertex is needed
+        with torch.no_grad():
+            out = self.body(params, vertex_ids=one)
+            target = ratio * torch.cat([out.joints, out.landmarks], 1) - ratio * params.transl[:, None]
+        fit = params.detach()
+        fit.transl = fit.transl * ratio
+
+        def loss() -> torch.Tensor:
+            out = self.body(fit, vertex_ids=one)
+            return (torch.cat([out.joints, out.landmarks], 1) - fit.transl[:, None] - target).square().sum(-1).mean()
+
+        fit.betas.requires_grad_(True)
+        _lbfgs([fit.betas], loss, iters)
+        fit.betas.requires_grad_(False)
+        return fit.detach()
+
     def _cold_hypotheses(self, up: np.ndarray | None) -> list[tuple[str, bool]]:
         """(pose mode, lying) of the cold starts."""
         if not self.config.pose_modes:

@@ -5,6 +5,11 @@ the previous frame's final fit and the temporal terms tie each stage to it.  Wit
 person after person, each deforming the scene as left by the previous one.  ``stages`` selects how far to go
 (1, 2 or 3); ``deform=False`` turns stage 3 into a static-scene refinement (nearest-vertex contacts and the
 normal-test penetration term, the PROX-style baseline of the benchmark).
+Body size: keypoints fix a body only up to a scale about the camera (a small, near body or a tall, far one), so
+stage 1 keeps the neutral shape.  On a person's first frame, when the scene is used (stage 2 with its depth
+search) and the person stands (feet-only contacts), the body is scaled so that its soles rest on the floor
+(:func:`~mono3d_ros.mocap.depth_search.floor_scale`, :meth:`~mono3d_ros.mocap.fit_initial.InitialFitter.rescaled`)
+and stage 1 runs again from there; the shape is then kept over the sequence.
 """
 from __future__ import annotations
 
@@ -14,9 +19,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from mono3d_ros.body import BodyModel, BodyParams, load_body_model
+from mono3d_ros.body import PART_ID, BodyModel, BodyParams, load_body_model
 from mono3d_ros.camera import PinholeCamera
 from mono3d_ros.mocap.contacts import ContactEstimator, PartPriorContacts, contact_ids
+from mono3d_ros.mocap.depth_search import floor_scale
 from mono3d_ros.mocap.fit_global import Contacts, GlobalFitter, Stage2Config
 from mono3d_ros.mocap.fit_initial import InitialFitter, Stage1Config
 from mono3d_ros.mocap.fit_joint import Deformation, JointFitter, Stage3Config
@@ -39,6 +45,7 @@ class PipelineConfig:
     scene_hypotheses: bool = True  # stages >= 2: pick the stage-1 hypothesis that meets the scene best
     hypothesis_band: float = 1.5  # ... among those with a stage-1 energy within this factor of the lowest
     shift_cost: float = 1.0  # scene cost per unit of depth ratio a hypothesis must be slid by to meet the scene
+    floor_scale: bool = True  # first frame, standing, with the depth search: body size from the feet on the floor
     stage1: Stage1Config = field(default_factory=Stage1Config)
     stage2: Stage2Config = field(default_factory=Stage2Config)
     stage3: Stage3Config = field(default_factory=Stage3Config)
@@ -101,6 +108,21 @@ class MoCapPipeline:
         unseen = np.setdiff1d(ids, hits.vertex_ids)
         return Contacts(hits.vertex_ids, hits.points, unseen)
 
+    def _floor_scaled(self, hyps: list, keypoints: np.ndarray, up: np.ndarray) -> list:
+        """The stage-1 hypotheses again from the best one scaled to stand on the floor (module docstring), or
+        ``hyps`` when the person does not stand (a contact part other than the feet) or the scale is 1."""
+        params = hyps[0].params
+        with torch.no_grad():
+            out = self.body(params)
+        ids = contact_ids(self.contacts(self.body, params, out, up))
+        if len(ids) == 0 or not np.isin(self.body.part_ids[ids], [PART_ID["left_foot"], PART_ID["right_foot"]]).all():
+            return hyps
+        ratio = floor_scale(self.scene, out.vertices[0, ids].numpy())
+        if abs(ratio - 1.0) < 0.01:
+            return hyps
+        init = self.stage1.rescaled(params, ratio)
+        return self.stage1.fit_hypotheses(keypoints, self.config.layout, self.camera, init, up)
+
     def _select(self, hyps: list, mask: np.ndarray | None, up: np.ndarray, scene: SceneMesh,
                 previous: BodyParams | None = None) -> tuple[BodyParams, Contacts]:
         """The stage-1 hypothesis (and its contacts) with the lowest scene cost at its best depth, plus
@@ -132,6 +154,8 @@ class MoCapPipeline:
             prev = self.previous.get(p)
             t = time.perf_counter()
             hyps = self.stage1.fit_hypotheses(kp, c.layout, self.camera, self.warm.pop(p, prev), up)
+            if prev is None and c.stages >= 2 and c.stage2.depth_search and c.floor_scale:
+                hyps = self._floor_scaled(hyps, kp, up)
             seconds["stage1"] += time.perf_counter() - t
             params, contacts = hyps[0].params, None
             if c.stages >= 2:
