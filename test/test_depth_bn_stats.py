@@ -16,7 +16,7 @@ def _net() -> torch.nn.Module:
     return net.eval()
 
 
-def test_a_followed_frame_updates_the_first_layer_exactly_as_train_mode():
+def test_a_followed_frame_updates_the_mean_as_train_mode_does():
     net, x = _net(), torch.randn(1, 3, 9, 7) * 3 + 1
     reference = copy.deepcopy(net).train()
     reference(x)                                  # PyTorch's own running-statistics update
@@ -24,8 +24,18 @@ def test_a_followed_frame_updates_the_first_layer_exactly_as_train_mode():
         net(x)
     first, first_ref = batchnorm_layers(net)[0], batchnorm_layers(reference)[0]
     torch.testing.assert_close(first.running_mean, first_ref.running_mean)
-    torch.testing.assert_close(first.running_var, first_ref.running_var)
     assert not net.training                       # normalised with running statistics, not the frame's
+
+
+def test_a_stream_of_single_frames_estimates_the_domain_variance():
+    """Frames whose means differ: the folded variance is the total (within + between frames) variance."""
+    layer = torch.nn.BatchNorm2d(1, momentum=0.005).eval()
+    gen = torch.Generator().manual_seed(0)
+    with follow_stream(layer):
+        for _ in range(3000):  # frame means ~ N(3, 2^2), pixels around them ~ N(., 1): total variance 5
+            layer(3 + 2 * torch.randn(1, generator=gen) + torch.randn(1, 1, 16, 16, generator=gen))
+    assert abs(float(layer.running_mean) - 3) < 0.4
+    assert abs(float(layer.running_var) - 5) < 0.8  # PyTorch's rule would give ~1 (within-frame only)
 
 
 def test_statistics_change_only_inside_the_context_and_with_the_momentum():

@@ -4,8 +4,14 @@ In train mode a BatchNorm layer normalises with the statistics of the current ba
 and folds them into its running statistics; the prediction, made later in eval mode, normalises with the
 running statistics.  A gradient step taken in train mode therefore fits a different function from the one
 that predicts, and with batch 1 the difference is the single frame's statistics.  :func:`follow_stream` keeps
-the network in eval mode and only folds each frame's per-channel statistics into the running ones (PyTorch's
-update rule, unbiased variance, the layer's ``momentum``) before the layer normalises with them.
+the network in eval mode and only folds each frame's per-channel statistics into the running ones before the
+layer normalises with them.
+
+The fold is the mixture of the running distribution (weight ``1 - m``) and the frame's (weight ``m``, the
+layer's ``momentum``): ``mean <- (1-m) mean + m mean_f``, ``var <- (1-m) var + m var_f + m(1-m)(mean_f -
+mean)^2``.  PyTorch's rule (``var <- (1-m) var + m var_f``) averages within-frame variances only; with one frame
+per batch it loses the variance between frames and so underestimates the domain's variance, which the source
+statistics (batches of several images) do contain.
 """
 from __future__ import annotations
 
@@ -25,8 +31,10 @@ def _fold_in(layer: _BatchNorm, inputs: tuple[torch.Tensor, ...]) -> None:
     x = inputs[0].detach()
     dims = [0, *range(2, x.dim())]
     m = layer.momentum
-    layer.running_mean.mul_(1 - m).add_(x.mean(dims), alpha=m)
-    layer.running_var.mul_(1 - m).add_(x.var(dims, unbiased=True), alpha=m)
+    mean, var = x.mean(dims), x.var(dims, unbiased=True)
+    shift = (mean - layer.running_mean) ** 2
+    layer.running_var.mul_(1 - m).add_(var, alpha=m).add_(shift, alpha=m * (1 - m))
+    layer.running_mean.mul_(1 - m).add_(mean, alpha=m)
 
 
 @contextmanager

@@ -21,12 +21,15 @@ of latency, as the authors' code):
    label)`` over label pixels deeper than 1 m; EMA ``theta' <- 0.99 theta' + 0.01 theta`` on parameters only;
 6. the output is the updated student's eval-mode prediction (metric, never median-scaled).
 
-BatchNorm stays in eval mode during the update steps (``update_bn_stats=False``): the gradient then flows
-through the same function that predicts, and the running statistics stay the source's.  The authors' code
-puts the nets in ``train()`` mode, which with batch 1 replaces the statistics by those of the last ~10
-frames; their Swin backbone normalises with LayerNorm (no running statistics), so there it touches only the
-PSP head, but in a ResNet with BN everywhere it made the model forget the source domain (continual run:
-source absRel 0.1936 -> 0.2868, docs/depth_results.md).
+BatchNorm running statistics (``bn_stats``): "frozen" keeps the source's in every branch, and the gradient
+flows through the same function that predicts.  The authors' code puts the nets in ``train()`` mode for the
+update steps ("train"): with batch 1 the step then fits the single frame's statistics while the output is
+predicted with the running ones, and the labels come from branches that keep the source's statistics (their
+Swin backbone normalises with LayerNorm, so there this touches only the PSP head; in a ResNet with BN everywhere
+it made the model forget the source domain, docs/depth_results.md §3).  "follow" stays in eval mode, folds each
+frame into the running statistics of the adapted branches (``bn_momentum``) and lets the EMA teacher and the
+frozen branch normalise with the student's statistics (their weights are untouched), so that the labels and the
+student see the same normalisation (:mod:`mono3d_ros.depth.bn_stats`).
 
 Every component is a :class:`TTAConfig` switch, so each ablation row is this one code path.  A divergence guard
 rolls the student back to its EMA teacher (or the source weights) and says so in the frame's stats: on a
