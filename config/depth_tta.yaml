@@ -30,5 +30,7 @@ depth_tta_node:
     steps_per_frame: 1
     ema_decay: 0.99
     consistency_threshold: 0.4
+    bn_stats: follow              # BatchNorm statistics: follow the stream, frozen (source) or train (authors')
+    bn_momentum: 0.03             # weight of each frame in the followed statistics
     frame_mode: pair              # pair: (t-1, t); delayed: (t-1, t, t+1)
     publish_points: false         # also publish ~/points

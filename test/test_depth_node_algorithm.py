@@ -8,7 +8,8 @@ import torch
 from mono3d_ros.camera import PinholeCamera
 from mono3d_ros.depth.checkpoint import DepthCheckpoint, save_checkpoint
 from mono3d_ros.depth.model import Architecture, DepthNet, PoseNet
-from mono3d_ros.depth.node_algorithm import make_algorithm
+from mono3d_ros.depth.node_algorithm import config_from_params, make_algorithm
+from mono3d_ros.depth.tta import TTAConfig
 from mono3d_ros.errors import UserError
 from mono3d_ros.nodes.contract import Frame
 
@@ -55,7 +56,20 @@ def test_algorithm_process_points_diagnostics_services(files, tmp_path):
 def test_algorithm_parameter_errors(files, tmp_path):
     with pytest.raises(UserError, match="frame_mode"):
         make_algorithm(params(files, tmp_path, frame_mode="later"))
+    with pytest.raises(UserError, match="bn_stats"):
+        make_algorithm(params(files, tmp_path, bn_stats="running"))
+    with pytest.raises(UserError, match="bn_momentum"):
+        make_algorithm(params(files, tmp_path, bn_momentum=0.0))
     with pytest.raises(UserError, match="not found"):
         make_algorithm(params(files, tmp_path, checkpoint=str(tmp_path / "missing.pt")))
     plain = make_algorithm(params(files, tmp_path, adapt=False, selfsup_checkpoint=str(tmp_path / "absent.pt")))
     assert plain.tta.ss_depth is None
+
+
+def test_node_parameter_defaults_are_the_algorithm_defaults():
+    from mono3d_ros.nodes.depth_tta_node import DepthTTANode
+
+    declared = {p.name: p.default for p in DepthTTANode.PARAMETERS}
+    config, default = config_from_params(declared), TTAConfig(camera_height_m=declared["camera_height"])
+    for field in ("adapt", "lr", "steps", "ema_decay", "consistency_threshold", "bn_stats", "bn_momentum", "delayed"):
+        assert getattr(config, field) == getattr(default, field), field

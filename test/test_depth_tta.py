@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from mono3d_ros.camera import PinholeCamera
-from mono3d_ros.depth.checkpoint import DepthCheckpoint
+from mono3d_ros.depth.checkpoint import DepthCheckpoint, load_checkpoint
 from mono3d_ros.depth.model import Architecture, DepthNet, PoseNet
 from mono3d_ros.depth.tta import DepthTTA, TTAConfig, consistency_masks, ema_update
 from mono3d_ros.errors import UserError
@@ -233,3 +233,26 @@ def test_reg_label_value_is_the_frozen_model_or_the_teacher(ckpts, reg_label):
     assert not torch.allclose(label[mask], other[mask].clamp(1e-3, 80.0))
     with pytest.raises(UserError, match="reg_label"):
         TTAConfig(reg_label="source")
+
+
+def test_guard_catches_poisoned_statistics_and_restores_the_source_ones():
+    """bn_stats='follow': the guard judges against the source model with the source statistics, so statistics
+    wrecked by garbage frames (in every branch, the frozen one included) roll back to the source state."""
+    from mono3d_ros.depth.node_algorithm import DEFAULT_SELFSUP, DEFAULT_SUP
+
+    # the shipped models: a random tiny net's output hardly depends on its statistics
+    tta = DepthTTA(TTAConfig(camera_height_m=1.5, bn_stats="follow"), load_checkpoint(DEFAULT_SUP),
+                   load_checkpoint(DEFAULT_SELFSUP))
+    imgs = frames(3, seed=2)
+    for i, img in enumerate(imgs[:2]):
+        tta.process(img, CAM, i * 100_000_000)
+    source_stats = _bn_stats(tta.source_model).clone()
+    for net in (tta.student, tta.teacher, tta.reference):
+        for m in net.modules():
+            if isinstance(m, torch.nn.BatchNorm2d):
+                m.running_var.mul_(1e-6)
+                m.running_mean.add_(1.0)
+    result = tta.process(imgs[2], CAM, 200_000_000)
+    assert result.stats["rolled_back"].startswith("source"), result.stats
+    assert torch.equal(_bn_stats(tta.student), source_stats) and torch.equal(_bn_stats(tta.reference), source_stats)
+    assert np.isfinite(result.depth).any()

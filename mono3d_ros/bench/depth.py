@@ -50,8 +50,8 @@ ROWS: dict[str, dict] = {
     "consistency": dict(ema=False),
     "full": dict(),
     # not thesis rows: BatchNorm statistics (TTAConfig.bn_stats) and the authors' reg-label value
+    "full_bn_frozen": dict(bn_stats="frozen"),  # source BatchNorm statistics throughout (the method's weights only)
     "full_bn_train": dict(bn_stats="train"),    # the authors' code: BN in train mode (batch 1) in the update steps
-    "full_bn_follow": dict(bn_stats="follow"),  # running statistics follow the stream, shared by the label branches
     "bn_follow_only": dict(bn_stats="follow", lr=0.0),  # statistics follow the stream, weights do not (AdaBN-like)
     "full_teacher_reg": dict(reg_label="teacher"),  # the authors' code: reg label value D_t (not a thesis row)
 }
@@ -308,7 +308,7 @@ def run(args: argparse.Namespace) -> int:
                        speed["adapt_predict_ms_median"] <= 200))
     title = (f"depth TTA ablation (absRel..a3 without median scaling; *_med with it), {args.frames} frames/domain, "
              f"lr {args.lr}, steps {args.steps}, {'delayed' if args.delayed else 'pair'} mode, "
-             f"BN statistics {args.bn_stats} (rows full_bn_*, bn_follow_only: their own)")
+             f"BN statistics {args.bn_stats} (rows full_bn_*: their own), BN momentum {args.bn_momentum}")
     lines += [f"[{'PASS' if ok else 'FAIL'}] {text}" for text, ok in checks]
     if "continual" in parts:
         lines.append(f"accumulated RMSE plot: {args.plot}")

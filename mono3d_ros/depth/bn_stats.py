@@ -30,11 +30,12 @@ def batchnorm_layers(*nets: torch.nn.Module) -> list[_BatchNorm]:
 def _fold_in(layer: _BatchNorm, inputs: tuple[torch.Tensor, ...]) -> None:
     x = inputs[0].detach()
     dims = [0, *range(2, x.dim())]
-    m = layer.momentum
-    mean, var = x.mean(dims), x.var(dims, unbiased=True)
-    shift = (mean - layer.running_mean) ** 2
-    layer.running_var.mul_(1 - m).add_(var, alpha=m).add_(shift, alpha=m * (1 - m))
-    layer.running_mean.mul_(1 - m).add_(mean, alpha=m)
+    m, old_mean, old_var = layer.momentum, layer.running_mean, layer.running_var
+    var, mean = torch.var_mean(x, dims, unbiased=True)
+    # new tensors, not in-place updates: an earlier forward of the same step (pose net on two pairs) saved the
+    # old ones for its backward pass
+    layer.running_var = (1 - m) * old_var + m * var + m * (1 - m) * (mean - old_mean) ** 2
+    layer.running_mean = (1 - m) * old_mean + m * mean
 
 
 @contextmanager

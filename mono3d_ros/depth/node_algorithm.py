@@ -31,6 +31,8 @@ def config_from_params(params: Mapping[str, Any]) -> TTAConfig:
                      lr=float(params.get("learning_rate", 1e-5)), steps=int(params.get("steps_per_frame", 1)),
                      ema_decay=float(params.get("ema_decay", 0.99)),
                      consistency_threshold=float(params.get("consistency_threshold", 0.4)),
+                     bn_stats=str(params.get("bn_stats", TTAConfig.bn_stats)),
+                     bn_momentum=float(params.get("bn_momentum", TTAConfig.bn_momentum)),
                      delayed=mode == "delayed", device=str(params.get("device", "cpu")))
 
 

@@ -34,7 +34,7 @@ student see the same normalisation (:mod:`mono3d_ros.depth.bn_stats`).
 Every component is a :class:`TTAConfig` switch, so each ablation row is this one code path.  A divergence guard
 rolls the student back to its EMA teacher (or the source weights) and says so in the frame's stats: on a
 non-finite or exploding loss (judged once 10 losses are known), and, from the first frame on, when the adapted
-prediction's median depth leaves ``[1/r, r]`` times the frozen regularisation branch's on the same frame
+prediction's median depth leaves ``[1/r, r]`` times the source model's (source statistics) on the same frame
 (``max_ref_ratio``; a collapse at a high learning rate drives every loss up together, so the loss history
 alone never flags it).  If the EMA teacher fails the same check, the source weights are restored.
 """
@@ -86,11 +86,12 @@ class TTAConfig:
     delayed: bool = False                  # (t-1, t, t+1) pairing, output one frame late
     top_ignore_fraction: float = 0.3
     min_label_depth_m: float = 1.0
-    bn_stats: str = "frozen"               # BatchNorm running statistics: "frozen" (source); "train" (train mode
-                                           # in the update steps, batch 1, as the authors' code); "follow" (eval
-                                           # mode, each frame folded into the running statistics, which the EMA
-                                           # teacher and the frozen branch use too: mono3d_ros.depth.bn_stats)
-    bn_momentum: float = 0.1               # running-statistics update rate when they adapt (PyTorch's default)
+    bn_stats: str = "follow"               # BatchNorm running statistics: "follow" (eval mode, each frame folded
+                                           # into the running statistics, which the EMA teacher and the frozen
+                                           # branch use too: mono3d_ros.depth.bn_stats); "frozen" (source's);
+                                           # "train" (train mode in the update steps, batch 1: the authors' code)
+    bn_momentum: float = 0.03              # weight of each frame in the followed statistics (~33-frame window;
+                                           # docs/depth_results.md §13: 0.1 is noisier, 0.01 recovers slowly)
     max_gap_s: float = 1.0                 # a larger or negative time step resets the frame pair
     drop_factor: float = 2.5               # a step > drop_factor x median step counts as dropped frames
     explode_factor: float = 20.0           # loss > explode_factor x median recent loss -> roll back
@@ -177,13 +178,16 @@ class DepthTTA:
                             "(or switch off selfsup_pseudo and adapt_selfsup)")
         self._memory_format = torch.channels_last if config.channels_last else torch.contiguous_format
         self.reference = self._prepare(sup.build_depth()).eval().requires_grad_(False)
-        self._source_state = copy.deepcopy(self.reference.state_dict())  # "shared" changes the reference's BN buffers
+        # the source model with the source statistics: the divergence guard's yardstick and what reset() and a
+        # rollback restore; a copy of its own when the frozen branch follows the stream's statistics, so that
+        # poisoned statistics are caught as well as poisoned weights
+        self.source_model = copy.deepcopy(self.reference) if config.bn_stats == "follow" else self.reference
         self.reset()
 
     # ----------------------------------------------------------------------------------------------- state
     def reset(self) -> None:
         """Back to the source weights and statistics; forget frames, optimiser state and loss history."""
-        self.reference.load_state_dict(self._source_state)
+        self.reference.load_state_dict(self.source_model.state_dict())
         self.student = copy.deepcopy(self.reference).requires_grad_(True)
         self.teacher = copy.deepcopy(self.reference)
         self.opt_sup = torch.optim.Adam(self.student.parameters(), lr=self.config.lr)
@@ -317,6 +321,8 @@ class DepthTTA:
                 d_ref = self._adapt_supervised(frame.x, stats)
             self.frames_adapted += 1
         with torch.no_grad():
+            if d_ref is not None and self.source_model is not self.reference:
+                d_ref = self.source_model.predict(frame.x)
             depth = self.student.eval().predict(frame.x)
             for to_source in (False, True):  # the EMA teacher first; the source if the teacher drifted as well
                 why = self._implausible(depth, d_ref)
@@ -331,7 +337,7 @@ class DepthTTA:
         return DepthResult(frame.plan.depth_to_image(depth_np), frame.plan.camera, frame.stamp_ns, stats)
 
     def _implausible(self, depth: torch.Tensor, d_ref: torch.Tensor | None) -> str:
-        """Why the student's prediction is not to be trusted ('' if it is); ``d_ref``: the frozen model's."""
+        """Why the student's prediction is not to be trusted ('' if it is); ``d_ref``: the source model's."""
         if not torch.isfinite(depth).all():
             return "non-finite prediction"
         r = self.config.max_ref_ratio
@@ -424,10 +430,10 @@ class DepthTTA:
         c = self.config
         use_ema = not to_source and c.ema and c.rollback_to == "ema" \
             and all(torch.isfinite(p).all() for p in self.teacher.parameters())
-        self.student.load_state_dict(self.teacher.state_dict() if use_ema else self._source_state)
+        self.student.load_state_dict((self.teacher if use_ema else self.source_model).state_dict())
         if not use_ema:
-            self.teacher.load_state_dict(self._source_state)
-            self.reference.load_state_dict(self._source_state)
+            self.teacher.load_state_dict(self.source_model.state_dict())
+            self.reference.load_state_dict(self.source_model.state_dict())
         self.opt_sup = torch.optim.Adam(self.student.parameters(), lr=c.lr)
         self._losses.clear()
         self.rollbacks += 1
