@@ -13,8 +13,11 @@ on a coarse grid, then a fine grid around the best coarse ratio.  ``g_part`` is 
 point-to-plane distances ``(v - s_n) . n`` of the part's contact vertices at their nearest scene vertex: a part
 touches when its lowest points come within ``touch_m`` of the surface (the simulator's feet rest 2.9 cm above
 its floor, and a body model's sole is no shoe) or sink into it by at most ``sink_m`` (floors and walls are tessellated at 25 cm, so plain vertex
-distances would mislead).  Sinking into deformable furniture is what stage 3 models, so only rigid surfaces
-(structure, tables, shelves) count as penetration; ``rho`` is the unscaled Geman-McClure.  E at the best ratio
+distances would mislead).  ``sink_m`` = 8 cm is stage 3's deepest dent (``Stage3Config.max_sink_m``): a body placed
+deeper stays inside the cushion.  With 12 cm, bodies whose stage-1 depth was too far were slid only to the edge of
+that band and ended 4-5 cm too deep on the benchmark's bed (dents too deep, bed deformation worse than none).
+Sinking into deformable furniture is what stage 3 models, so only rigid surfaces (structure, tables, shelves) count
+as penetration; ``rho`` is the unscaled Geman-McClure.  E at the best ratio
 also scores pose hypotheses against the scene (:class:`mono3d_ros.mocap.pipeline.MoCapPipeline`).
 :func:`out_of_surface_ratio` and :func:`push_out_of_rigid` are the last step of stage 3: the least slide towards the
 camera that takes the body out of the deformed furniture, then a push along the normal of a rigid surface the body
@@ -42,7 +45,7 @@ def plane_distance(points: np.ndarray, scene: SceneMesh, max_distance: float = n
 
 def scene_cost(scene: SceneMesh, shifts: np.ndarray, contacts: np.ndarray, parts: np.ndarray, body: np.ndarray,
                rho: float = 0.05, w_pen: float = 1.0, depth_m: float = 0.3, percentile: float = 1.0,
-               sink_m: float = 0.12, touch_m: float = 0.03) -> np.ndarray:
+               sink_m: float = 0.08, touch_m: float = 0.03) -> np.ndarray:
     """E (S,) of the contacts (N, 3) with part ids ``parts`` (N,) and body points (M, 3) moved by ``shifts`` (S, 3)."""
     S = len(shifts)
     contact = np.zeros(S)
