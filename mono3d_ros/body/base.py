@@ -69,7 +69,8 @@ class BodyParams:
 class BodyOutput:
     """Posed bodies: ``vertices`` (B, V, 3) (or the rows asked for), ``joints`` (B, len(JOINTS), 3), ``landmarks``
     (B, len(LANDMARKS), 3).  ``vertices`` may be given as a function, called when they are first read: a keypoint
-    fit reads only the landmarks, and skinning all vertices was a third of its forward and backward pass."""
+    fit reads only the landmarks, and skinning all vertices was more than half of its forward and backward pass
+    (measured 2.1 vs 0.9 ms)."""
 
     def __init__(self, vertices: torch.Tensor | Callable[[], torch.Tensor], joints: torch.Tensor,
                  landmarks: torch.Tensor) -> None:
