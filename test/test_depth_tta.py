@@ -143,7 +143,8 @@ def test_guard_catches_a_collapse_from_the_first_frame(ckpts):
     """At lr 0.1 the student collapses on the very first frames, before the loss history exists."""
     sup, ss = ckpts
     imgs = frames(3)
-    unguarded = DepthTTA(TTAConfig(camera_height_m=1.5, lr=0.1, max_ref_ratio=0), sup, ss)
+    unguarded = DepthTTA(TTAConfig(camera_height_m=1.5, lr=0.1, max_ref_ratio=0, max_saturated_fraction=1.0),
+                         sup, ss)
     off = _median_ratios(unguarded, imgs)
     assert unguarded.rollbacks == 0 and ((off < 0.5) | (off > 2)).any()
     guarded = DepthTTA(TTAConfig(camera_height_m=1.5, lr=0.1), sup, ss)
@@ -235,24 +236,23 @@ def test_reg_label_value_is_the_frozen_model_or_the_teacher(ckpts, reg_label):
         TTAConfig(reg_label="source")
 
 
-def test_guard_catches_poisoned_statistics_and_restores_the_source_ones():
-    """bn_stats='follow': the guard judges against the source model with the source statistics, so statistics
-    wrecked by garbage frames (in every branch, the frozen one included) roll back to the source state."""
+def test_a_degenerate_output_shared_by_every_branch_rolls_back_to_the_source():
+    """With bn_stats='follow' the frozen branch shares the statistics, so a failure they all share passes the
+    ratio test; the reference-free check (most depth at the head's limits) still restores the source state."""
     from mono3d_ros.depth.node_algorithm import DEFAULT_SELFSUP, DEFAULT_SUP
 
-    # the shipped models: a random tiny net's output hardly depends on its statistics
     tta = DepthTTA(TTAConfig(camera_height_m=1.5, bn_stats="follow"), load_checkpoint(DEFAULT_SUP),
                    load_checkpoint(DEFAULT_SELFSUP))
     imgs = frames(3, seed=2)
     for i, img in enumerate(imgs[:2]):
         tta.process(img, CAM, i * 100_000_000)
-    source_stats = _bn_stats(tta.source_model).clone()
-    for net in (tta.student, tta.teacher, tta.reference):
-        for m in net.modules():
-            if isinstance(m, torch.nn.BatchNorm2d):
-                m.running_var.mul_(1e-6)
-                m.running_mean.add_(1.0)
+    source = flat(tta.source_model)
+    with torch.no_grad():
+        for net in (tta.student, tta.teacher, tta.reference):
+            for m in net.modules():
+                if isinstance(m, torch.nn.Conv2d) and m.out_channels == 1:
+                    m.bias.fill_(-100.0)  # depth head at 0 m everywhere
     result = tta.process(imgs[2], CAM, 200_000_000)
-    assert result.stats["rolled_back"].startswith("source"), result.stats
-    assert torch.equal(_bn_stats(tta.student), source_stats) and torch.equal(_bn_stats(tta.reference), source_stats)
-    assert np.isfinite(result.depth).any()
+    assert result.stats["rolled_back"].startswith("source") and "limits" in result.stats["rolled_back"]
+    assert torch.equal(flat(tta.student), source) and torch.equal(flat(tta.reference), source)
+    assert np.nanmedian(result.depth) > 1.0

@@ -7,6 +7,9 @@ has work to do.  At the default 1e-5 the same sequence moves nothing (the algori
 ``test_depth_node_integration.py``).  Checked: every published frame is finite metres whose median stays
 within the guard's bound of the frozen source model's median on the same image, the rollbacks are counted on
 /diagnostics and logged with their reason, and depth is published for the good frames after the poison.
+The node runs with ``bn_stats:=frozen`` so that the frozen model outside the node is the guard's yardstick;
+with the default followed statistics the frozen branch inside the node shares them, and
+``test_depth_node_integration.py`` covers that default on the same poisoned sequence.
 """
 from __future__ import annotations
 
@@ -40,7 +43,8 @@ def test_poisoned_replay_is_guarded_logged_and_recovers(shifted_drive, bag_facto
     bag = write_camera_bag(bag_factory, "poisoned", images, [camera] * len(images), stamps)
 
     node, depth, _ = run_node_on(bag, stamps, listener, start_node, run_mono3d, 0.2, f"camera_height:={SIM_HEIGHT_M}",
-                                 "learning_rate:=0.001", "diagnostics_period_s:=0.3", "log_throttle_s:=0.0")
+                                 "learning_rate:=0.001", "bn_stats:=frozen", "diagnostics_period_s:=0.3",
+                                 "log_throttle_s:=0.0")
     assert node.stop(timeout=90) == 0 and "Traceback" not in node.output
 
     frozen = DepthTTA(TTAConfig(adapt=False, camera_height_m=SIM_HEIGHT_M), load_checkpoint(DEFAULT_SUP))

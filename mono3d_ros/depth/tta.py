@@ -34,9 +34,14 @@ student see the same normalisation (:mod:`mono3d_ros.depth.bn_stats`).
 Every component is a :class:`TTAConfig` switch, so each ablation row is this one code path.  A divergence guard
 rolls the student back to its EMA teacher (or the source weights) and says so in the frame's stats: on a
 non-finite or exploding loss (judged once 10 losses are known), and, from the first frame on, when the adapted
-prediction's median depth leaves ``[1/r, r]`` times the source model's (source statistics) on the same frame
+prediction's median depth leaves ``[1/r, r]`` times the frozen regularisation branch's on the same frame
 (``max_ref_ratio``; a collapse at a high learning rate drives every loss up together, so the loss history
-alone never flags it).  If the EMA teacher fails the same check, the source weights are restored.
+alone never flags it), or when most of it sits at the depth head's limits (``max_saturated_fraction``: what
+statistics wrecked by garbage frames produce; with ``bn_stats="follow"`` the frozen branch shares the
+statistics, so the ratio test sees weights only).  If the EMA teacher fails the same checks, the source weights
+and statistics are restored.  The ratio is not judged against the source statistics: under a strong
+appearance shift the source model is itself far off (simulated fog: the ground truth's median depth is 7.4x
+the source model's), and such a bound rolled back the adaptation 90 times in 200 frames.
 """
 from __future__ import annotations
 
@@ -96,6 +101,7 @@ class TTAConfig:
     drop_factor: float = 2.5               # a step > drop_factor x median step counts as dropped frames
     explode_factor: float = 20.0           # loss > explode_factor x median recent loss -> roll back
     max_ref_ratio: float = 2.0             # median depth / frozen model's outside [1/r, r] -> roll back (0: off)
+    max_saturated_fraction: float = 0.5    # more of the depth within 0.5 % of 0 or max_depth -> roll back (1: off)
     rollback_to: str = "ema"               # "ema" (falls back to source when EMA is off) or "source"
     device: str = "cpu"
     channels_last: bool = False            # NHWC tensors: ~20 % less CPU for the lite model at 320x96, but
@@ -114,6 +120,8 @@ class TTAConfig:
             raise UserError(f"bn_momentum must be in (0, 1], got {self.bn_momentum}")
         if self.steps < 0 or self.lr < 0 or not 0 <= self.ema_decay <= 1:
             raise UserError("steps and lr must be >= 0 and ema_decay in [0, 1]")
+        if not 0 < self.max_saturated_fraction <= 1:
+            raise UserError(f"max_saturated_fraction must be in (0, 1] (1: off), got {self.max_saturated_fraction}")
         if self.max_ref_ratio != 0 and self.max_ref_ratio <= 1:
             raise UserError(f"max_ref_ratio must be > 1 (or 0: off), got {self.max_ref_ratio}")
 
@@ -178,9 +186,8 @@ class DepthTTA:
                             "(or switch off selfsup_pseudo and adapt_selfsup)")
         self._memory_format = torch.channels_last if config.channels_last else torch.contiguous_format
         self.reference = self._prepare(sup.build_depth()).eval().requires_grad_(False)
-        # the source model with the source statistics: the divergence guard's yardstick and what reset() and a
-        # rollback restore; a copy of its own when the frozen branch follows the stream's statistics, so that
-        # poisoned statistics are caught as well as poisoned weights
+        # the source model with the source statistics, which reset() and a rollback to the source restore (a copy
+        # of its own when the frozen branch follows the stream's statistics)
         self.source_model = copy.deepcopy(self.reference) if config.bn_stats == "follow" else self.reference
         self.reset()
 
@@ -321,8 +328,6 @@ class DepthTTA:
                 d_ref = self._adapt_supervised(frame.x, stats)
             self.frames_adapted += 1
         with torch.no_grad():
-            if d_ref is not None and self.source_model is not self.reference:
-                d_ref = self.source_model.predict(frame.x)
             depth = self.student.eval().predict(frame.x)
             for to_source in (False, True):  # the EMA teacher first; the source if the teacher drifted as well
                 why = self._implausible(depth, d_ref)
@@ -337,9 +342,13 @@ class DepthTTA:
         return DepthResult(frame.plan.depth_to_image(depth_np), frame.plan.camera, frame.stamp_ns, stats)
 
     def _implausible(self, depth: torch.Tensor, d_ref: torch.Tensor | None) -> str:
-        """Why the student's prediction is not to be trusted ('' if it is); ``d_ref``: the source model's."""
+        """Why the student's prediction is not to be trusted ('' if it is); ``d_ref``: the frozen branch's."""
         if not torch.isfinite(depth).all():
             return "non-finite prediction"
+        max_depth = self.sup_ckpt.arch.max_depth
+        at_limits = float(((depth < 0.005 * max_depth) | (depth > 0.995 * max_depth)).float().mean())
+        if at_limits > self.config.max_saturated_fraction:
+            return f"{at_limits:.0%} of the depth at the head's limits"
         r = self.config.max_ref_ratio
         if d_ref is None or r == 0:
             return ""
