@@ -10,7 +10,10 @@ Fixtures:
 - ``bag_factory(messages, name=..., storage=...)`` writes a small rosbag2 (MCAP or sqlite3) with rosbags;
 - ``sample_messages`` is a ready list of Image, CameraInfo and String messages with known stamps;
 - ``run_mono3d(*args, timeout=...)`` runs the ``mono3d`` command to completion and returns its result;
-- ``start_mono3d(*args)`` starts it in the background (terminated at teardown if still running).
+- ``start_mono3d(*args)`` starts it in the background (terminated at teardown if still running);
+- ``listener`` is an rclpy node that records what the node under test publishes, ``start_node(executable,
+  *ros_args)`` starts a node in a subprocess (``node_harness.py``); ``shifted_drive`` is a simulated drive of a
+  shifted domain for the depth node (``depth_node_harness.py``).
 """
 from __future__ import annotations
 
@@ -29,6 +32,9 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
 os.environ.pop("ROS_STATIC_PEERS", None)
 os.environ.setdefault("PYTHONUNBUFFERED", "1")
+
+from depth_node_harness import shifted_drive_frames  # noqa: E402  (after the DDS environment)
+from node_harness import Listener, NodeProcess  # noqa: E402
 
 # The console entry point itself, without depending on where pip put the `mono3d` script.
 MONO3D = [sys.executable, "-c", "import sys; from mono3d_ros.cli import main; sys.exit(main())"]
@@ -154,3 +160,31 @@ def start_mono3d() -> Iterator[Callable[..., Background]]:
         if bg.proc.poll() is None:
             bg.proc.kill()
             bg.proc.communicate()
+
+
+@pytest.fixture
+def listener() -> Iterator[Listener]:
+    lis = Listener()
+    yield lis
+    lis.close()
+
+
+
+@pytest.fixture
+def start_node() -> Iterator[Callable[..., NodeProcess]]:
+    started: list[NodeProcess] = []
+
+    def start(executable: str, *ros_args: str, managed: bool = False) -> NodeProcess:
+        started.append(NodeProcess(executable, *ros_args, managed=managed))
+        return started[-1]
+
+    yield start
+    for node in started:
+        if node.proc.poll() is None:
+            node.proc.kill()
+            node.proc.communicate()
+
+
+@pytest.fixture(scope="module")
+def shifted_drive():
+    return shifted_drive_frames()

@@ -8,7 +8,7 @@ import pytest
 
 import signal
 
-from test_nodes_integration import TEST_DIR, Listener, _frame
+from node_harness import TEST_DIR, Listener, frame_messages
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.timeout(120)
@@ -33,7 +33,7 @@ def test_default_demo_runs_end_to_end(tmp_path, run_mono3d, monkeypatch):
 
 def test_demo_with_a_plugged_in_algorithm_draws_its_outputs(tmp_path, run_mono3d, bag_factory, monkeypatch):
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(TEST_DIR), os.environ.get("PYTHONPATH", "")]))
-    bag = bag_factory([m for i in range(10) for m in _frame(i)], name="tiny")
+    bag = bag_factory([m for i in range(10) for m in frame_messages(i)], name="tiny")
     config = tmp_path / "demo.yaml"
     config.write_text(f"bag: {bag}\noptional_bags: [{tmp_path / 'missing_indoor'}]\nnodes:\n"
                       f"  depth_tta_node:\n    params_file: {ROOT / 'config' / 'depth_tta.yaml'}\n"
@@ -60,7 +60,7 @@ def test_demo_missing_sample_bag_is_one_line_and_non_zero(tmp_path, run_mono3d):
 
 
 def test_demo_stopped_by_sigterm_leaves_no_process_behind(tmp_path, start_mono3d, bag_factory):
-    bag = bag_factory([m for i in range(100) for m in _frame(i)], name="long")  # 5 s of replay
+    bag = bag_factory([m for i in range(100) for m in frame_messages(i)], name="long")  # 5 s of replay
     config = tmp_path / "demo.yaml"
     config.write_text(f"bag: {bag}\nnodes:\n  depth_tta_node:\n    parameters: {{algorithm: none}}\n"
                       "    remap: {image: /camera/image_raw, camera_info: /camera/camera_info}\n")

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from test_nodes_integration import Listener, replay, start_node, listener  # noqa: F401 (fixtures)
+from node_harness import replay
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -39,7 +39,7 @@ def _scene_files(tmp_path: Path) -> tuple[Path, Path, set[tuple[int, int]]]:
     return mesh, labels, stamps
 
 
-def test_mocap_node_replays_an_indoor_bag(tmp_path, run_mono3d, listener, start_node):  # noqa: F811
+def test_mocap_node_replays_an_indoor_bag(tmp_path, run_mono3d, listener, start_node):
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseArray
     from visualization_msgs.msg import Marker, MarkerArray

@@ -13,8 +13,7 @@ import pytest
 
 from msg_adapters.header import make_header, stamp_to_ns
 from msg_adapters.keypoints import keypoints_to_pointcloud2
-from test_nodes_integration import (IMAGE, PERIOD, REMAP, START, _frame, bad_input_messages, listener,  # noqa: F401
-                                    replay, start_node)
+from node_harness import IMAGE, PERIOD, REMAP, START, bad_input_messages, frame_messages, replay
 
 pytestmark = pytest.mark.timeout(120)
 PLUGINS = "test_nodes_badinput_plugins"
@@ -108,7 +107,7 @@ def test_mocap_node_publishes_again_after_keypoint_faults_and_a_loop(bag_factory
 
     def frame(i: int, log_i: int, keypoints: Any) -> list:
         log = START + log_i * PERIOD
-        msgs = [(topic, log + k, msg) for k, (topic, _, msg) in enumerate(_frame(i))]
+        msgs = [(topic, log + k, msg) for k, (topic, _, msg) in enumerate(frame_messages(i))]
         if keypoints is not None:
             header = make_header(START + i * PERIOD, "camera_optical_frame", "rosbags")
             msgs.append(("/camera/keypoints", log + 5, keypoints_to_pointcloud2(keypoints, header, "rosbags")))
@@ -163,7 +162,7 @@ def test_looping_replay_with_clock_bag_time_jumps_back(bag_factory, start_mono3d
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import Image
 
-    bag = bag_factory([m for i in range(10) for m in _frame(i)])
+    bag = bag_factory([m for i in range(10) for m in frame_messages(i)])
     listener.subscribe(Image, "/depth_tta_node/depth")
     listener.subscribe(DiagnosticArray, "/diagnostics")
     node = start_node("depth_tta_node", *REMAP, "-p", "algorithm:=test_nodes_plugins:constant_depth",
@@ -205,7 +204,7 @@ def test_huge_images_at_the_default_pixel_limit(bag_factory, run_mono3d, listene
         header = make_header(START + i * PERIOD, "camera_optical_frame", "rosbags")
         image = numpy_to_compressed(pixels, "mono8" if pixels.ndim == 2 else "rgb8", header, "png", flavor="rosbags")
         return [(f"{IMAGE}/compressed", stamp, msg) if topic == IMAGE else (topic, stamp, msg)
-                for topic, stamp, msg in _frame(i, image)]
+                for topic, stamp, msg in frame_messages(i, image)]
 
     small = lambda i: np.full((24, 32, 3), 10 * i, np.uint8)  # noqa: E731  (the size of _frame's CameraInfo)
     huge = np.zeros((4097, 4097), np.uint8)

@@ -22,17 +22,15 @@ from mono3d_ros.depth.node_algorithm import DEFAULT_SUP
 from mono3d_ros.depth.tta import DepthTTA, TTAConfig
 from msg_adapters.header import stamp_to_ns
 from msg_adapters.image import image_to_numpy
-from test_depth_node_integration import (PERIOD, SIM_HEIGHT_M, START, run_node_on, shifted_drive,  # noqa: F401
-                                        write_camera_bag)
-from test_nodes_integration import listener, start_node  # noqa: F401  (fixtures)
+from depth_node_harness import PERIOD, SIM_HEIGHT_M, START, run_node_on, write_camera_bag
 
 pytestmark = pytest.mark.timeout(240)
 GUARD_RATIO = 2.0  # TTAConfig.max_ref_ratio, the node's default
 RESAMPLING = 1.1  # the guard judges the network-resolution output; the node publishes it resized to the image
 
 
-def test_poisoned_replay_is_guarded_logged_and_recovers(shifted_drive, bag_factory, run_mono3d, listener,  # noqa: F811
-                                                         start_node) -> None:  # noqa: F811
+def test_poisoned_replay_is_guarded_logged_and_recovers(shifted_drive, bag_factory, run_mono3d, listener,
+                                                         start_node) -> None:
     camera, frames = shifted_drive
     good = [f[0] for f in frames[:6]]
     rng = np.random.default_rng(0)

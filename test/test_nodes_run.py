@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from test_nodes_integration import Listener
+from node_harness import Listener
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.timeout(90)

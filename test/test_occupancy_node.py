@@ -17,7 +17,7 @@ from mono3d_ros.labels import SSC_CLASSES
 from msg_adapters.header import stamp_to_ns
 from msg_adapters.markers import CUBE_LIST, DELETEALL
 from msg_adapters.pointcloud2 import pointcloud2_to_numpy
-from test_nodes_integration import listener, replay, start_node  # noqa: F401  (fixtures and helper)
+from node_harness import replay
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -31,7 +31,7 @@ def _image_stamps() -> list[int]:
         return [m.stamp_ns for m in bag.messages([IMAGE], duration_s=FRAMES_S)]
 
 
-def test_node_on_a_recorded_drive_publishes_voxels_grid_and_markers(run_mono3d, listener, start_node):  # noqa: F811
+def test_node_on_a_recorded_drive_publishes_voxels_grid_and_markers(run_mono3d, listener, start_node):
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import PointCloud2
     from std_msgs.msg import UInt8MultiArray

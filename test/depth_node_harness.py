@@ -1,0 +1,83 @@
+"""What the depth node tests share: the shifted-domain drive, camera bags, the node run on a bag, services.
+
+The ``shifted_drive`` fixture (module-scoped) built on :func:`shifted_drive_frames` is in ``conftest.py``.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from mono3d_ros.camera import PinholeCamera
+from msg_adapters.camera_info import camera_to_camera_info
+from msg_adapters.header import make_header, stamp_to_ns
+from msg_adapters.image import numpy_to_image
+from node_harness import INFO, REMAP, replay
+
+START, PERIOD = 1_700_000_000_000_000_000, 100_000_000  # 10 Hz
+SIM_HEIGHT_M = 1.63
+
+
+def shifted_drive_frames() -> tuple[PinholeCamera, list[tuple[np.ndarray, np.ndarray]]]:
+    """8 frames (rgb, dense depth) of the simulator's DDAD-like preset: f 360 px at 320 x 200, camera 1.63 m."""
+    from mono3d_ros.sim.driving import DriveSimulator
+    from mono3d_ros.sim.presets import make_preset
+
+    preset = make_preset("ddad", seed=7)
+    assert preset.camera_height == SIM_HEIGHT_M
+    sim = DriveSimulator(preset, 8, camera_names=("camera",), lidar=False)
+    return preset.camera(), [(f.cameras["camera"].rgb, f.cameras["camera"].depth) for f in sim]
+
+
+def write_camera_bag(bag_factory: Callable, name: str, images: list[np.ndarray], cameras: list[PinholeCamera],
+                     stamps: list[int]) -> Path:
+    """``/camera/image_raw`` (rgb8) + ``/camera/camera_info`` per frame, header stamp = log time."""
+    messages = []
+    for image, camera, stamp in zip(images, cameras, stamps):
+        header = make_header(stamp, "camera_optical_frame", "rosbags")
+        messages.append(("/camera/image_raw", stamp, numpy_to_image(image, "rgb8", header, "rosbags")))
+        messages.append((INFO, stamp + 1000, camera_to_camera_info(camera, header, "rosbags")))
+    return bag_factory(messages, name=name)
+
+
+def call_trigger(listener, service: str) -> str:
+    from std_srvs.srv import Trigger
+
+    client = listener.node.create_client(Trigger, service)
+    assert client.wait_for_service(timeout_sec=20), service
+    future = client.call_async(Trigger.Request())
+    assert listener.wait_for(future.done, timeout=30), f"{service} did not answer"
+    assert future.result().success, future.result().message
+    return future.result().message
+
+
+def run_node_on(bag: Path, stamps: list[int], listener, start_node, run_mono3d, rate: float,
+                *params: str):
+    """Start the node, replay ``bag`` slowly (the real model adapts at a few Hz here), wait until every
+    received frame is accounted for, at least 2 of them published.  Returns (node, depth messages, camera_info messages)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import CameraInfo, Image
+
+    for topic, kind in (("/depth_tta_node/depth", Image), ("/depth_tta_node/camera_info", CameraInfo),
+                        ("/diagnostics", DiagnosticArray)):
+        listener.subscribe(kind, topic)
+    node = start_node("depth_tta_node", *REMAP, *(a for p in params for a in ("-p", p)))
+    up = listener.wait_for(lambda: listener.node.count_publishers("/depth_tta_node/depth") > 0, timeout=90)
+    assert up, (node.stop(timeout=90), node.output)
+    replay(run_mono3d, bag, "--rate", str(rate))
+    depth = listener.messages["/depth_tta_node/depth"]
+
+    def settled() -> bool:
+        d = {k: int(v) for k, v in listener.diagnostics("depth_tta_node").items() if k.startswith("frames_")}
+        accounted = sum(d.get(k, 0) for k in ("frames_processed", "frames_dropped", "frames_skipped",
+                                               "frames_waiting_for_partners"))
+        # large best-effort images can be lost in transport on a loaded machine: count what arrived
+        return d.get("frames_received", 0) >= 2 and d["frames_received"] == accounted \
+            and len(depth) == d["frames_processed"]
+
+    assert listener.wait_for(settled, timeout=60), (listener.diagnostics("depth_tta_node"), node.stop(timeout=90), node.output)
+    got = [stamp_to_ns(m.header.stamp) for m in depth]
+    # the node drops stale frames while it is busy (newest wins): on a loaded machine only a few get through
+    assert set(got) <= set(stamps) and got == sorted(got) and len(got) >= 2, (got, stamps)
+    return node, depth, listener.messages["/depth_tta_node/camera_info"]
