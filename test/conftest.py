@@ -156,10 +156,7 @@ def start_mono3d() -> Iterator[Callable[..., Background]]:
         return started[-1]
 
     yield start
-    for bg in started:
-        if bg.proc.poll() is None:
-            bg.proc.kill()
-            bg.proc.communicate()
+    _kill_still_running(started)
 
 
 @pytest.fixture
@@ -167,7 +164,6 @@ def listener() -> Iterator[Listener]:
     lis = Listener()
     yield lis
     lis.close()
-
 
 
 @pytest.fixture
@@ -179,12 +175,18 @@ def start_node() -> Iterator[Callable[..., NodeProcess]]:
         return started[-1]
 
     yield start
-    for node in started:
-        if node.proc.poll() is None:
-            node.proc.kill()
-            node.proc.communicate()
+    _kill_still_running(started)
 
 
 @pytest.fixture(scope="module")
-def shifted_drive():
+def shifted_drive() -> tuple[Any, list]:
+    """(camera, [(rgb, dense depth)]) of 8 frames of the simulator's DDAD-like preset."""
     return shifted_drive_frames()
+
+
+def _kill_still_running(started: list) -> None:
+    """Teardown of the process-starting fixtures: kill what is still running (each item has ``.proc``)."""
+    for item in started:
+        if item.proc.poll() is None:
+            item.proc.kill()
+            item.proc.communicate()
