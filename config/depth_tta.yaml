@@ -32,5 +32,6 @@ depth_tta_node:
     consistency_threshold: 0.4
     bn_stats: follow              # BatchNorm statistics: follow the stream, frozen (source) or train (authors')
     bn_momentum: 0.03             # weight of each frame in the followed statistics
+    bn_source_prior: 0.5          # weight of the source statistics in each followed frame
     frame_mode: pair              # pair: (t-1, t); delayed: (t-1, t, t+1)
     publish_points: false         # also publish ~/points

@@ -3,7 +3,8 @@ import copy
 
 import torch
 
-from mono3d_ros.depth.bn_stats import batchnorm_layers, copy_running_stats, follow_stream, set_momentum
+from mono3d_ros.depth.bn_stats import (batchnorm_layers, copy_running_stats, follow_stream, remember_source_stats,
+                                       set_momentum)
 
 
 def _net() -> torch.nn.Module:
@@ -62,3 +63,16 @@ def test_copy_running_stats_leaves_the_weights():
     assert all(torch.equal(a.running_mean, b.running_mean)
                for a, b in zip(batchnorm_layers(source), batchnorm_layers(target)))
     assert all(torch.equal(w, p) for w, p in zip(weights, target.parameters()))
+
+
+def test_a_source_prior_keeps_that_share_of_the_source_statistics():
+    """prior w: after many frames the statistics are the mixture w source + (1 - w) stream."""
+    layer = torch.nn.BatchNorm2d(1, momentum=0.05).eval()
+    remember_source_stats(layer)                   # source: mean 0, variance 1
+    gen = torch.Generator().manual_seed(1)
+    with follow_stream(layer, prior=0.25):
+        for _ in range(400):                       # stream: mean 4, variance 1
+            layer(4 + torch.randn(1, 1, 32, 32, generator=gen))
+    # mixture of N(0, 1) (0.25) and N(4, 1) (0.75): mean 3, variance 1 + 0.25 * 0.75 * 16 = 4
+    assert abs(float(layer.running_mean) - 3) < 0.05
+    assert abs(float(layer.running_var) - 4) < 0.2

@@ -60,6 +60,8 @@ def test_algorithm_parameter_errors(files, tmp_path):
         make_algorithm(params(files, tmp_path, bn_stats="running"))
     with pytest.raises(UserError, match="bn_momentum"):
         make_algorithm(params(files, tmp_path, bn_momentum=0.0))
+    with pytest.raises(UserError, match="bn_source_prior"):
+        make_algorithm(params(files, tmp_path, bn_source_prior=1.0))
     with pytest.raises(UserError, match="not found"):
         make_algorithm(params(files, tmp_path, checkpoint=str(tmp_path / "missing.pt")))
     plain = make_algorithm(params(files, tmp_path, adapt=False, selfsup_checkpoint=str(tmp_path / "absent.pt")))
@@ -71,5 +73,7 @@ def test_node_parameter_defaults_are_the_algorithm_defaults():
 
     declared = {p.name: p.default for p in DepthTTANode.PARAMETERS}
     config, default = config_from_params(declared), TTAConfig(camera_height_m=declared["camera_height"])
-    for field in ("adapt", "lr", "steps", "ema_decay", "consistency_threshold", "bn_stats", "bn_momentum", "delayed"):
+    fields = ("adapt", "lr", "steps", "ema_decay", "consistency_threshold", "bn_stats", "bn_momentum",
+              "bn_source_prior", "delayed")
+    for field in fields:
         assert getattr(config, field) == getattr(default, field), field

@@ -79,6 +79,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "each frame folded into the running statistics, used by every branch)")
     parser.add_argument("--bn-momentum", type=float, default=TTAConfig.bn_momentum,
                         help="running-statistics update rate when BatchNorm statistics adapt")
+    parser.add_argument("--bn-prior", type=float, default=TTAConfig.bn_source_prior,
+                        help="weight of the source statistics in each followed frame")
     parser.add_argument("--parts", default=",".join(PARTS),
                         help=f"comma-separated parts to run ({', '.join(PARTS)}); 'speed' alone renders only "
                              "--speed-frames source frames (quick re-run on a quiet machine)")
@@ -282,7 +284,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--frames must be at least 2")
     sup, selfsup = load_checkpoint(args.sup), load_checkpoint(args.selfsup)
     base = TTAConfig(lr=args.lr, steps=args.steps, delayed=args.delayed, channels_last=args.channels_last,
-                     bn_stats=args.bn_stats, bn_momentum=args.bn_momentum)
+                     bn_stats=args.bn_stats, bn_momentum=args.bn_momentum,
+                     bn_source_prior=args.bn_prior)
     specs = args.domain or list(DEFAULT_DOMAINS)
     shifted = parts & {"ablation", "continual"}
     print(f"rendering {len(specs) if shifted else 0} shifted domains"
@@ -308,7 +311,7 @@ def run(args: argparse.Namespace) -> int:
                        speed["adapt_predict_ms_median"] <= 200))
     title = (f"depth TTA ablation (absRel..a3 without median scaling; *_med with it), {args.frames} frames/domain, "
              f"lr {args.lr}, steps {args.steps}, {'delayed' if args.delayed else 'pair'} mode, "
-             f"BN statistics {args.bn_stats} (rows full_bn_*: their own), BN momentum {args.bn_momentum}")
+             f"BN statistics {args.bn_stats} (rows full_bn_*: their own), BN momentum {args.bn_momentum}, source prior {args.bn_prior}")
     lines += [f"[{'PASS' if ok else 'FAIL'}] {text}" for text, ok in checks]
     if "continual" in parts:
         lines.append(f"accumulated RMSE plot: {args.plot}")

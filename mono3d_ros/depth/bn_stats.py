@@ -12,10 +12,15 @@ layer's ``momentum``): ``mean <- (1-m) mean + m mean_f``, ``var <- (1-m) var + m
 mean)^2``.  PyTorch's rule (``var <- (1-m) var + m var_f``) averages within-frame variances only; with one frame
 per batch it loses the variance between frames and so underestimates the domain's variance, which the source
 statistics (batches of several images) do contain.
+
+With a source prior ``w`` (:func:`remember_source_stats` first) each frame is folded in as the mixture of the
+source distribution (weight ``w``) and the frame's: the running statistics then approach ``w`` source plus
+``1 - w`` stream, the prior-weighted normalisation of Schneider et al. (NeurIPS 2020), with no extra state.
 """
 from __future__ import annotations
 
 from contextlib import contextmanager
+from functools import partial
 from typing import Iterator
 
 import torch
@@ -26,24 +31,39 @@ def batchnorm_layers(*nets: torch.nn.Module) -> list[_BatchNorm]:
     return [m for net in nets for m in net.modules() if isinstance(m, _BatchNorm)]
 
 
+def _mixture(mean_a: torch.Tensor, var_a: torch.Tensor, mean_b: torch.Tensor, var_b: torch.Tensor,
+             w: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Mean and variance of ``(1 - w) A + w B`` (a mixture of the two distributions)."""
+    return (1 - w) * mean_a + w * mean_b, (1 - w) * var_a + w * var_b + w * (1 - w) * (mean_b - mean_a) ** 2
+
+
+def remember_source_stats(net: torch.nn.Module) -> None:
+    """Keep each BatchNorm layer's current (source) statistics for a source prior (survives deepcopy)."""
+    for layer in batchnorm_layers(net):
+        layer.source_stats = (layer.running_mean.clone(), layer.running_var.clone())
+
+
 @torch.no_grad()
-def _fold_in(layer: _BatchNorm, inputs: tuple[torch.Tensor, ...]) -> None:
+def _fold_in(layer: _BatchNorm, inputs: tuple[torch.Tensor, ...], prior: float = 0.0) -> None:
     x = inputs[0].detach()
     per_channel = x.transpose(0, 1).reshape(x.shape[1], -1)  # a view for one frame (batch 1)
     m, old_mean, old_var = layer.momentum, layer.running_mean, layer.running_var
     mean = per_channel.mean(1)
     centred = per_channel - mean[:, None]
     var = (centred * centred).sum(1) / max(per_channel.shape[1] - 1, 1)  # ~10x faster than torch.var_mean on CPU
+    if prior > 0:
+        mean, var = _mixture(mean, var, *layer.source_stats, prior)
     # new tensors, not in-place updates: an earlier forward of the same step (pose net on two pairs) saved the
     # old ones for its backward pass
-    layer.running_var = (1 - m) * old_var + m * var + m * (1 - m) * (mean - old_mean) ** 2
-    layer.running_mean = (1 - m) * old_mean + m * mean
+    layer.running_mean, layer.running_var = _mixture(old_mean, old_var, mean, var, m)
 
 
 @contextmanager
-def follow_stream(*nets: torch.nn.Module, enabled: bool = True) -> Iterator[None]:
-    """While active, every forward pass of ``nets`` updates their BatchNorm running statistics first."""
-    handles = [layer.register_forward_pre_hook(_fold_in) for layer in batchnorm_layers(*nets)] if enabled else []
+def follow_stream(*nets: torch.nn.Module, enabled: bool = True, prior: float = 0.0) -> Iterator[None]:
+    """While active, every forward pass of ``nets`` updates their BatchNorm running statistics first
+    (``prior``: weight of the remembered source statistics in each folded frame)."""
+    hook = partial(_fold_in, prior=prior)
+    handles = [layer.register_forward_pre_hook(hook) for layer in batchnorm_layers(*nets)] if enabled else []
     try:
         yield
     finally:

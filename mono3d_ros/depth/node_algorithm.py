@@ -33,6 +33,7 @@ def config_from_params(params: Mapping[str, Any]) -> TTAConfig:
                      consistency_threshold=float(params.get("consistency_threshold", 0.4)),
                      bn_stats=str(params.get("bn_stats", TTAConfig.bn_stats)),
                      bn_momentum=float(params.get("bn_momentum", TTAConfig.bn_momentum)),
+                     bn_source_prior=float(params.get("bn_source_prior", TTAConfig.bn_source_prior)),
                      delayed=mode == "delayed", device=str(params.get("device", "cpu")))
 
 

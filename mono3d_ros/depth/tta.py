@@ -29,7 +29,8 @@ Swin backbone normalises with LayerNorm, so there this touches only the PSP head
 it made the model forget the source domain, docs/depth_results.md §3).  "follow" stays in eval mode, folds each
 frame into the running statistics of the adapted branches (``bn_momentum``) and lets the EMA teacher and the
 frozen branch normalise with the student's statistics (their weights are untouched), so that the labels and the
-student see the same normalisation (:mod:`mono3d_ros.depth.bn_stats`).
+student see the same normalisation (:mod:`mono3d_ros.depth.bn_stats`); ``bn_source_prior`` keeps that share
+of the source statistics in every folded frame, which bounds what the source domain loses.
 
 Every component is a :class:`TTAConfig` switch, so each ablation row is this one code path.  A divergence guard
 rolls the student back to its EMA teacher (or the source weights) and says so in the frame's stats: on a
@@ -55,7 +56,7 @@ import numpy as np
 import torch
 
 from mono3d_ros.camera import PinholeCamera
-from mono3d_ros.depth.bn_stats import copy_running_stats, follow_stream, set_momentum
+from mono3d_ros.depth.bn_stats import copy_running_stats, follow_stream, remember_source_stats, set_momentum
 from mono3d_ros.depth.checkpoint import DepthCheckpoint, read_torch_file
 from mono3d_ros.depth.losses import silog_loss
 from mono3d_ros.depth.model import DepthNet, PoseNet
@@ -97,6 +98,8 @@ class TTAConfig:
                                            # "train" (train mode in the update steps, batch 1: the authors' code)
     bn_momentum: float = 0.03              # weight of each frame in the followed statistics (~33-frame window;
                                            # docs/depth_results.md §13: 0.1 is noisier, 0.01 recovers slowly)
+    bn_source_prior: float = 0.5           # weight of the source statistics in each followed frame (0: none;
+                                           # 0.5 keeps forgetting within 5 %, docs/depth_results.md §13d)
     max_gap_s: float = 1.0                 # a larger or negative time step resets the frame pair
     drop_factor: float = 2.5               # a step > drop_factor x median step counts as dropped frames
     explode_factor: float = 20.0           # loss > explode_factor x median recent loss -> roll back
@@ -116,6 +119,8 @@ class TTAConfig:
             raise UserError(f"reg_label must be 'reference' or 'teacher', got {self.reg_label!r}")
         if self.rollback_to not in ("ema", "source"):
             raise UserError(f"rollback_to must be 'ema' or 'source', got {self.rollback_to!r}")
+        if not 0 <= self.bn_source_prior < 1:
+            raise UserError(f"bn_source_prior must be in [0, 1), got {self.bn_source_prior}")
         if not 0 < self.bn_momentum <= 1:
             raise UserError(f"bn_momentum must be in (0, 1], got {self.bn_momentum}")
         if self.steps < 0 or self.lr < 0 or not 0 <= self.ema_decay <= 1:
@@ -250,6 +255,7 @@ class DepthTTA:
 
     def _prepare(self, net: torch.nn.Module) -> torch.nn.Module:
         set_momentum(net, self.config.bn_momentum)
+        remember_source_stats(net)
         return net.to(self.device, memory_format=self._memory_format)
 
     def set_camera_height(self, height_m: float | None) -> None:
@@ -367,7 +373,8 @@ class DepthTTA:
         K = torch.as_tensor(frame.plan.net_camera.K, dtype=torch.float32, device=self.device)[None]
         self._train_mode(self.ss_depth, self.ss_pose)
         for step in range(self.config.steps):
-            with follow_stream(self.ss_depth, self.ss_pose, enabled=self.config.bn_stats == "follow" and step == 0):
+            with follow_stream(self.ss_depth, self.ss_pose, enabled=self.config.bn_stats == "follow" and step == 0,
+                               prior=self.config.bn_source_prior):
                 loss, info = self._objective(self.ss_depth, self.ss_pose, frame.x, sources, K)
             if not torch.isfinite(loss):
                 self.ss_depth.load_state_dict(self.selfsup_ckpt.build_depth().state_dict())
@@ -414,7 +421,7 @@ class DepthTTA:
         labels, d_ref = self._pseudo_labels(x, stats)
         for step in range(c.steps):
             self._train_mode(self.student)
-            with follow_stream(self.student, enabled=c.bn_stats == "follow" and step == 0):
+            with follow_stream(self.student, enabled=c.bn_stats == "follow" and step == 0, prior=c.bn_source_prior):
                 pred = self.student.predict(x)
             loss = sum(silog_loss(pred, label, mask) for label, mask in labels)
             value = float(loss.detach())

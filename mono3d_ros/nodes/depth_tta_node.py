@@ -36,6 +36,7 @@ class DepthTTANode(PerceptionNode):
         Param("consistency_threshold", 0.4, "pseudo-label consistency threshold"),
         Param("bn_stats", "follow", "BatchNorm statistics: follow (adapt to the stream), frozen (source), train"),
         Param("bn_momentum", 0.03, "weight of each frame in the followed BatchNorm statistics"),
+        Param("bn_source_prior", 0.5, "weight of the source statistics in each followed frame"),
         Param("frame_mode", "pair", "pair: frames (t-1, t), no added latency; delayed: (t-1, t, t+1)"),
         Param("publish_points", False, "also publish ~/points"),
     )
