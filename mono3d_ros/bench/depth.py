@@ -311,7 +311,8 @@ def run(args: argparse.Namespace) -> int:
                        speed["adapt_predict_ms_median"] <= 200))
     title = (f"depth TTA ablation (absRel..a3 without median scaling; *_med with it), {args.frames} frames/domain, "
              f"lr {args.lr}, steps {args.steps}, {'delayed' if args.delayed else 'pair'} mode, "
-             f"BN statistics {args.bn_stats} (rows full_bn_*: their own), BN momentum {args.bn_momentum}, source prior {args.bn_prior}")
+             f"BN statistics {args.bn_stats} (rows full_bn_*: their own), BN momentum {args.bn_momentum}, "
+             f"source prior {args.bn_prior}")
     lines += [f"[{'PASS' if ok else 'FAIL'}] {text}" for text, ok in checks]
     if "continual" in parts:
         lines.append(f"accumulated RMSE plot: {args.plot}")

@@ -254,8 +254,9 @@ class DepthTTA:
         self.frames_adapted = int(data.get("frames_adapted", 0))
 
     def _prepare(self, net: torch.nn.Module) -> torch.nn.Module:
-        set_momentum(net, self.config.bn_momentum)
-        remember_source_stats(net)
+        if self.config.bn_stats == "follow":  # "train" keeps the layers' own momentum, as the authors' code
+            set_momentum(net, self.config.bn_momentum)
+            remember_source_stats(net)
         return net.to(self.device, memory_format=self._memory_format)
 
     def set_camera_height(self, height_m: float | None) -> None:
