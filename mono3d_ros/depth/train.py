@@ -23,6 +23,7 @@ import torch
 from tqdm import tqdm
 
 from mono3d_ros.datasets.kitti import KittiDataset
+from mono3d_ros.depth.augment import AUGMENTATIONS, PhotometricJitter
 from mono3d_ros.depth.checkpoint import DepthCheckpoint, load_checkpoint, read_torch_file, save_checkpoint
 from mono3d_ros.depth.losses import silog_loss
 from mono3d_ros.depth.metrics import MetricMean, depth_profile, evaluate_depth
@@ -61,6 +62,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "prediction of each target frame enters the loss as --distill-weight x L1 of log depth "
                              "(source training may use the source labels; adaptation stays source-free)")
     parser.add_argument("--distill-weight", type=float, default=0.1, help="weight of the --distill anchor term")
+    parser.add_argument("--augment", choices=sorted(AUGMENTATIONS), default="photometric",
+                        help="photometric jitter of the training images (mono3d_ros/depth/augment.py): 'photometric' "
+                             "(exposure, contrast, saturation, white balance, gamma, noise) or 'brightness' (a gain "
+                             "0.8-1.2 only, as the files shipped before 2026-12-13)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     parser.add_argument("--half", action="store_true", help="store the weights as float16 (shipped files)")
@@ -132,10 +137,9 @@ def _command(args: argparse.Namespace) -> str:
     return shlex.join(parts)
 
 
-def _augment(batch: torch.Tensor, gen: torch.Generator) -> tuple[torch.Tensor, bool]:
-    """uint8 (B, T, 3, H, W) -> float [0, 1] with one random brightness gain (0.8-1.2) per sample; flip flag."""
-    gain = 0.8 + 0.4 * torch.rand(batch.shape[0], 1, 1, 1, 1, generator=gen)
-    return (batch.float() / 255.0 * gain).clamp(0, 1), bool(torch.rand(1, generator=gen) < 0.5)
+def _augment(batch: torch.Tensor, jitter: PhotometricJitter, gen: torch.Generator) -> tuple[torch.Tensor, bool]:
+    """uint8 (B, T, 3, H, W) -> float [0, 1] through ``jitter`` (one draw per sample); flip flag for the batch."""
+    return jitter(batch.float() / 255.0, gen), bool(torch.rand(1, generator=gen) < 0.5)
 
 
 def _flip_K(K: torch.Tensor, width: int) -> torch.Tensor:
@@ -228,6 +232,7 @@ def run(args: argparse.Namespace) -> int:
         start_epoch = int(state["epoch"]) + 1
     focal = float(train.K[:, 0, 0].median())
     command = _command(args)
+    jitter = AUGMENTATIONS[args.augment]
 
     for epoch in range(start_epoch, args.epochs):
         net.train()
@@ -238,14 +243,14 @@ def run(args: argparse.Namespace) -> int:
         total, bar = 0.0, tqdm(batches, desc=f"epoch {epoch + 1}/{args.epochs}", disable=not progress)
         for idx in bar:
             if supervised:
-                x, flip = _augment(train.images[idx][:, None], gen)
+                x, flip = _augment(train.images[idx][:, None], jitter, gen)
                 x, gt = x[:, 0], train.depth[idx]
                 if flip:
                     x, gt = x.flip(-1), gt.flip(-1)
                 loss = silog_loss(net.predict(x), gt, gt > 0)
             else:
                 stack = torch.stack([train.images[train.prev[idx]], train.images[idx], train.images[train.next[idx]]], 1)
-                x, flip = _augment(stack, gen)
+                x, flip = _augment(stack, jitter, gen)
                 K = train.K[idx]
                 if flip:
                     x, K = x.flip(-1), _flip_K(K, W)
