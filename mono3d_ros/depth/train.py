@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 import math
 import shlex
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import cv2
@@ -233,6 +233,8 @@ def run(args: argparse.Namespace) -> int:
     focal = float(train.K[:, 0, 0].median())
     command = _command(args)
     jitter = AUGMENTATIONS[args.augment]
+    if not supervised:  # the photometric loss compares the jittered frames: per-frame noise would be its error
+        jitter = replace(jitter, noise_std=0.0)
 
     for epoch in range(start_epoch, args.epochs):
         net.train()
