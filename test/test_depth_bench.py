@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 
+import numpy as np
 import pytest
 import torch
 
@@ -74,3 +75,18 @@ def test_bench_depth_user_errors(weights, tmp_path):
         bench.parse_domain("source,bogus=1")
     with pytest.raises(UserError, match="not a"):
         bench.parse_domain("source,focal=abc")
+
+
+def test_lidar_ground_truth_is_the_sparse_lower_image_and_cached_apart(tmp_path):
+    cache = tmp_path / "cache"
+    dense = bench.render("source,width=128,height=96", 2, cache)
+    lidar = bench.render("source,width=128,height=96", 2, cache, gt="lidar")
+    assert len(list(cache.glob("*.pkl"))) == 2                                 # one file per ground truth
+    d, s = dense.frames[0][1], lidar.frames[0][1]
+    assert s.shape == d.shape
+    hit = np.isfinite(s)
+    assert 0.05 < hit.mean() < 0.8 * np.isfinite(d).mean()                  # sparse
+    assert hit[:24].mean() < hit[48:].mean()                                 # returns in the lower image
+    assert np.median(np.abs(s[hit] - d[hit]) / d[hit]) < 0.05                 # the same scene's depth
+    with pytest.raises(ValueError, match="gt must be"):
+        bench.render("source,width=128,height=96", 2, None, gt="stereo")

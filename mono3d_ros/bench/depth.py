@@ -9,9 +9,11 @@ the speed of adapt+predict against plain inference on the source-domain frames, 
 ``--parts`` picks any of the three (``speed`` alone renders only the frames it times); ``--cache`` lets
 parallel chunks share rendered frames.
 
-Ground truth: the simulator's dense z-depth (sky = NaN) within 1e-3..80 m, compared at the image resolution
-where the node publishes (pixels outside the scale-alignment window have no prediction; ``coverage`` says how
-many GT pixels were predicted).
+Ground truth (``--gt``): the simulator's dense z-depth (sky = NaN, the default), or its simulated LiDAR depth
+(sparse, the lower part of the image, as the authors' evaluation and KITTI/DDAD benchmarks use); within
+1e-3..80 m, compared at the image resolution where the node publishes (pixels outside the scale-alignment window
+have no prediction; ``coverage`` says how many GT pixels were predicted).  Dense GT also scores the upper image,
+which the LiDAR-supervised source model never saw a label for.
 """
 from __future__ import annotations
 
@@ -67,6 +69,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--source-domain", default=SOURCE_DOMAIN, help="source-domain drive for the forgetting check")
     parser.add_argument("--frames", type=int, default=200, help="consecutive frames per domain")
     parser.add_argument("--rows", default=",".join(ROWS), help="comma-separated ablation rows to run")
+    parser.add_argument("--gt", choices=GROUND_TRUTH, default="dense",
+                        help="ground truth of the metrics: the simulator's dense depth, or its sparse LiDAR depth "
+                             "(the authors' and the KITTI/DDAD protocol)")
     parser.add_argument("--lr", type=float, default=1e-5)
     parser.add_argument("--steps", type=int, default=1)
     parser.add_argument("--delayed", action="store_true", help="(t-1, t, t+1) pairing instead of (t-1, t)")
@@ -97,7 +102,7 @@ class Domain:
     name: str
     camera: PinholeCamera
     camera_height: float
-    frames: list[tuple[np.ndarray, np.ndarray, int]]  # rgb, dense depth, stamp
+    frames: list[tuple[np.ndarray, np.ndarray, int]]  # rgb, ground-truth depth (dense or LiDAR), stamp
 
 
 def parse_domain(spec: str):
@@ -120,23 +125,30 @@ def parse_domain(spec: str):
     return make_preset(name, **overrides)
 
 
-def render(spec: str, frames: int, cache: Path | None = None) -> Domain:
-    """The domain's first ``frames`` frames; with ``cache``, kept there as a pickle keyed by spec and count
-    (delete the folder when the simulator changes)."""
+#: ``--gt`` choices
+GROUND_TRUTH = ("dense", "lidar")
+
+
+def render(spec: str, frames: int, cache: Path | None = None, gt: str = "dense") -> Domain:
+    """The domain's first ``frames`` frames with ``gt`` ground truth; with ``cache``, kept there as a pickle keyed
+    by spec, count and ground truth (delete the folder when the simulator changes)."""
     from mono3d_ros.sim.driving import DriveSimulator
 
+    if gt not in GROUND_TRUTH:
+        raise ValueError(f"gt must be one of {GROUND_TRUTH}, got {gt!r}")
     path = None
     if cache is not None:
-        path = cache / f"{hashlib.sha1(f'{spec}|{frames}'.encode()).hexdigest()[:16]}.pkl"
+        key = f"{spec}|{frames}" + ("" if gt == "dense" else f"|{gt}")
+        path = cache / f"{hashlib.sha1(key.encode()).hexdigest()[:16]}.pkl"
         if path.exists():
             with path.open("rb") as f:
                 return pickle.load(f)
     preset = parse_domain(spec)
-    sim = DriveSimulator(preset, frames, camera_names=("camera",), lidar=False)
+    sim = DriveSimulator(preset, frames, camera_names=("camera",), lidar=gt == "lidar")
     out = []
     for f in sim:
         cf = f.cameras["camera"]
-        out.append((cf.rgb, cf.depth, f.stamp_ns))
+        out.append((cf.rgb, cf.lidar_depth if gt == "lidar" else cf.depth, f.stamp_ns))
     domain = Domain(spec, preset.camera(), preset.camera_height, out)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -290,10 +302,11 @@ def run(args: argparse.Namespace) -> int:
     shifted = parts & {"ablation", "continual"}
     print(f"rendering {len(specs) if shifted else 0} shifted domains"
           f"{' + source' if parts & {'continual', 'speed'} else ''}", flush=True)
-    domains = [render(s, args.frames, args.cache) for s in specs] if shifted else []
+    domains = [render(s, args.frames, args.cache, args.gt) for s in specs] if shifted else []
     source = None
     if parts & {"continual", "speed"}:
-        source = render(args.source_domain, args.frames if "continual" in parts else args.speed_frames, args.cache)
+        source = render(args.source_domain, args.frames if "continual" in parts else args.speed_frames, args.cache,
+                        args.gt)
 
     table, checks, flat, lines = [], [], {}, []
     if "ablation" in parts:
@@ -309,7 +322,8 @@ def run(args: argparse.Namespace) -> int:
                      f"ratio {speed['ratio']:.1f} (bar adapt+predict <= 200 ms)")
         checks.append((f"adapt+predict {speed['adapt_predict_ms_median']:.1f} ms <= 200 ms",
                        speed["adapt_predict_ms_median"] <= 200))
-    title = (f"depth TTA ablation (absRel..a3 without median scaling; *_med with it), {args.frames} frames/domain, "
+    title = (f"depth TTA ablation (absRel..a3 without median scaling; *_med with it; {args.gt} ground truth), "
+             f"{args.frames} frames/domain, "
              f"lr {args.lr}, steps {args.steps}, {'delayed' if args.delayed else 'pair'} mode, "
              f"BN statistics {args.bn_stats} (rows full_bn_*: their own), BN momentum {args.bn_momentum}, "
              f"source prior {args.bn_prior}")
