@@ -10,6 +10,16 @@ more than 0.35 m from the previous frame (as the code), with the 2-D term added 
 keypoints.  Iterations: the code runs 100 + 100 Adam steps (lr 0.1 and 1e-3); we run fewer steps at a larger
 main learning rate (defaults 20 + 30, lr 0.05 and 0.01, halved every 15 steps), which ``mono3d bench mocap``
 shows converged (it reports the stage-2 energy after the default and after 3x the iterations).
+Depth: a body the depth search placed (contacts other than the feet, :meth:`GlobalFitter.place`) gets the term
+E_depth = (pelvis distance along its ray - the searched distance)^2, weight ``w_depth`` = 1000 per m^2 (1 at
+3.2 cm), in place of a hard lock on that distance.  The search fixes the depth only to its contact band (8 cm sink
+to 3 cm gap, flat in between), and the contact terms against the undeformed scene are biased there (a ray hit of
+a hidden contact lies behind it along the ray; unlocked, the sofa's seated frames drifted 18-28 cm away), so the
+depth must be held.  The reprojection term's stiffness along the ray, though, grows as 1/distance^4: at the
+benchmark's 3.5 m a 3 % slide (11 cm) changes the 2-D energy by ~15, at 1.5 m (the beanbag) a 3 % slide (5 cm) by
+~90, so a prior of this strength leaves the near body's depth to its keypoints and holds the far one's
+(``docs/mocap_results.md`` section 13: beanbag sequences 36.1 -> 33.8, 83.7 -> 51.6, 54.3 -> 33.3 mm PJE; 300 and
+3000 per m^2 were worse on average).
 """
 from __future__ import annotations
 
@@ -48,10 +58,11 @@ class Stage2Config:
     depth_range: tuple[float, float] = (0.7, 1.3)  # depth ratios searched
     depth_body_stride: int = 8  # every n-th body vertex in the penetration part of the depth search
     depth_step_m: float = 0.2  # largest pelvis distance change from the previous frame the depth search allows
+    w_depth: float = 1000.0  # prior towards the searched pelvis depth, per m^2 (1 at 3.2 cm; module docstring)
 
     def weights(self) -> dict[str, float]:
         return {"2d": self.w_2d, "seen": self.w_seen, "unseen": self.w_unseen, "transl": self.w_transl,
-                "orient": self.w_orient, "pose": self.w_pose}
+                "orient": self.w_orient, "pose": self.w_pose, "depth": self.w_depth}
 
 
 @dataclass
@@ -71,8 +82,11 @@ class SceneObjective:
     """E_2 for one person and frame; stage 3 adds its penetration term on top (``extra_ids`` vertices)."""
 
     def __init__(self, body: BodyModel, config: Stage2Config, keypoints: np.ndarray, layout: str, K: torch.Tensor,
-                 contacts: Contacts, scene: SceneMesh, init: BodyParams, previous: BodyParams | None) -> None:
+                 contacts: Contacts, scene: SceneMesh, init: BodyParams, previous: BodyParams | None,
+                 depth: tuple[torch.Tensor, float] | None = None) -> None:
+        """``depth``: (unit ray, distance along it) of the searched pelvis depth, the anchor of the depth term."""
         self.body, self.c, self.layout, self.K = body, config, layout, K
+        self.depth = depth
         self.target = torch.as_tensor(keypoints, dtype=torch.float32)
         self.contacts = contacts
         self.ids = torch.as_tensor(contacts.all_ids, dtype=torch.int64)
@@ -109,6 +123,9 @@ class SceneObjective:
         if self.previous is not None:
             dt, dr, dp = losses.temporal(params, self.previous)
             t.update(transl=dt[0], orient=dr[0], pose=dp[0])
+        if self.depth is not None:
+            ray, distance = self.depth
+            t["depth"] = (params.transl[0] @ ray - distance).square()
         return t, out.vertices[:, len(self.ids):]
 
     def weighted(self, t: dict) -> torch.Tensor:
@@ -124,7 +141,7 @@ class Stage2Result:
     energy_trace: list[float]
 
 
-def _adam(tensors, lr, steps, halve_every, energy_fn, trace: list[float], project=None) -> None:
+def _adam(tensors, lr, steps, halve_every, energy_fn, trace: list[float]) -> None:
     for x in tensors:
         x.requires_grad_(True)
     opt = torch.optim.Adam(tensors, lr=lr)
@@ -134,25 +151,16 @@ def _adam(tensors, lr, steps, halve_every, energy_fn, trace: list[float], projec
         e = energy_fn()
         e.backward()
         opt.step()
-        if project is not None:
-            project()
         sched.step()
         trace.append(float(e.detach()))
     for x in tensors:
         x.requires_grad_(False)
 
 
-def depth_lock(params: BodyParams):
-    """A projection (call it after each step) that keeps ``params.transl``'s component along its current ray: the
-    scene-found depth stays, the pose and the lateral position adapt to the keypoints around it."""
+def depth_anchor(params: BodyParams) -> tuple[torch.Tensor, float]:
+    """(unit ray, distance) of ``params``' pelvis translation: the searched depth the depth term keeps."""
     ray = torch.nn.functional.normalize(params.transl.detach()[0], dim=0)
-    depth = float(params.transl.detach()[0] @ ray)
-
-    def project() -> None:
-        with torch.no_grad():
-            params.transl -= (params.transl @ ray - depth)[:, None] * ray
-
-    return project
+    return ray, float(params.transl.detach()[0] @ ray)
 
 
 class GlobalFitter:
@@ -189,27 +197,28 @@ class GlobalFitter:
             scene: SceneMesh, previous: BodyParams | None = None) -> Stage2Result:
         c = self.config
         params = init.detach()
-        objective = SceneObjective(self.body, c, keypoints, layout, K, contacts, scene, params, previous)
-        trace: list[float] = []
-        project = None
+        depth = None
         if c.depth_search:
-            params, _, ratio = self.place(params, contacts, scene, previous)
-            if ratio != 1.0:  # a slid body keeps the depth the scene gave it
-                project = depth_lock(params)
+            params = self.place(params, contacts, scene, previous)[0]
+            if np.isin(self.body.part_ids[contacts.all_ids], self._non_foot).any():  # searched (see place)
+                depth = depth_anchor(params)
+        objective = SceneObjective(self.body, c, keypoints, layout, K, contacts, scene, params, previous, depth)
+        trace: list[float] = []
         jumped = previous is not None and float((params.transl - previous.transl).norm()) > c.jump_m
         if len(contacts.seen_ids) or jumped:
             def pre_energy() -> torch.Tensor:
                 t, _ = objective.terms(params)
                 e = c.w_seen * t["seen"] + c.w_unseen * t["unseen"] + c.w_2d * t["2d"]
+                if "depth" in t:
+                    e = e + c.w_depth * t["depth"]
                 return e + c.transl_temporal * c.w_transl * t["transl"] if "transl" in t else e
 
-            _adam([params.transl], c.transl_lr, c.transl_iters, c.transl_iters, pre_energy, trace, project)
+            _adam([params.transl], c.transl_lr, c.transl_iters, c.transl_iters, pre_energy, trace)
 
         def energy() -> torch.Tensor:
             return objective.weighted(objective.terms(params)[0])
 
-        _adam([params.transl, params.global_orient, params.body_pose], c.lr, c.iters, c.lr_halve_every, energy, trace,
-              project)
+        _adam([params.transl, params.global_orient, params.body_pose], c.lr, c.iters, c.lr_halve_every, energy, trace)
         with torch.no_grad():
             terms = {k: float(v) for k, v in objective.terms(params)[0].items()}
         return Stage2Result(params.detach(), terms, trace)
