@@ -9,6 +9,7 @@ import torch
 from mono3d_ros.body import JOINTS, POSE_JOINTS, load_body_model
 from mono3d_ros.camera import PinholeCamera
 from mono3d_ros.mocap.fit_initial import InitialFitter, Stage1Config, initial_orientations
+from mono3d_ros.mocap.losses import reprojection_error_px
 from mono3d_ros.mocap.priors import PosePrior
 from mono3d_ros.mocap.projection import intrinsics, project
 from mono3d_ros.mocap.robust import gmof, gmof_unscaled
@@ -95,3 +96,26 @@ def test_stage1_recovers_synthetic_pose(body):
     assert float((rel(fitted.joints) - rel(out.joints)).norm(dim=-1).mean()) < 0.1  # root-relative joints, m
     warm = fitter.fit_person(kp, "coco17", cam, init=fit.params)
     assert warm.reprojection_px <= fit.reprojection_px + 0.5
+
+
+def test_refit_at_keeps_the_given_depth_and_refits_the_pose(body):
+    """refit_at: a body slid along its ray (as the depth search does) keeps that distance while its pose
+    is fitted again to the keypoints; a free warm fit from the same start moves the pelvis instead."""
+    cam = PinholeCamera.from_fov(640, 480, 500.0)
+    K = intrinsics(cam)
+    truth = body.zero_params()
+    arm = POSE_JOINTS.index("left_shoulder")
+    truth.body_pose[0, arm] = torch.tensor([0.0, 0.0, -0.8])
+    truth.global_orient[0] = torch.tensor([math.pi, 0.0, 0.0])
+    truth.transl[0] = torch.tensor([0.1, 0.3, 3.0])
+    kp = torch.cat([project(body(truth).coco17, K)[0], torch.ones(17, 1)], 1).numpy()
+    start = truth.detach()
+    start.body_pose.zero_()  # the arm down: the image no longer matches
+    start.transl = start.transl * 1.02  # slid 6 cm along the ray, as after a depth search
+    fitter = InitialFitter(body, Stage1Config(pose_modes=False))
+    before = fitter.refit_at(start, kp, "coco17", cam)
+    assert abs(float(before.params.transl[0].norm() - start.transl[0].norm())) < 0.01
+    with torch.no_grad():
+        err_start = float(reprojection_error_px(body(start).keypoints("coco17"), torch.as_tensor(kp), K)[0])
+    assert before.reprojection_px < 0.5 * err_start
+    assert float(before.params.body_pose[0, arm, 2]) < -0.15  # the arm is raised again (from 0 towards -0.8)

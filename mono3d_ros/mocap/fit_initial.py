@@ -52,6 +52,7 @@ class Stage1Config:
     warm_iters: int = 10
     side_on_px: float = 25.0  # shoulder distance below which both facing directions are tried (PROX: 25 px)
     pose_modes: bool = True  # also try the other mode of the pose prior (standing/seated legs), keep the best
+    lock_weight: float = 1e5  # px^2 per m^2 of pelvis distance change in :meth:`InitialFitter.refit_at` (1 cm: 10)
 
 
 @dataclass
@@ -156,12 +157,18 @@ class InitialFitter:
         self.leg_ids = [POSE_JOINTS.index(j) for j in ("left_hip", "right_hip", "left_knee", "right_knee")]
 
     def energy(self, params: BodyParams, target: torch.Tensor, K: torch.Tensor, layout: str, pose_weight: float,
-               keypoint_mask: torch.Tensor | None = None) -> torch.Tensor:
+               keypoint_mask: torch.Tensor | None = None, anchor: tuple[torch.Tensor, float] | None = None
+               ) -> torch.Tensor:
+        """E_1; with ``anchor`` = (pelvis translation (1, 3), weight) plus weight times the squared change of the
+        pelvis distance along that translation's ray."""
         c = self.config
         t = target if keypoint_mask is None else torch.cat([target[:, :2], target[:, 2:] * keypoint_mask], 1)
         out = self.body(params)
         e = reprojection(out.keypoints(layout), t, K, c.rho_px, c.min_score)
         e = e + pose_weight * (self.prior(params.body_pose) + c.bending_ratio * self.prior.bending(params.body_pose))
+        if anchor is not None and anchor[1] > 0:
+            ray = torch.nn.functional.normalize(anchor[0], dim=-1)
+            e = e + anchor[1] * ((params.transl - anchor[0]) * ray).sum(-1).square()
         return (e + c.shape_weight * shape_prior(params.betas)).sum()
 
     def fit_person(self, keypoints: np.ndarray, layout: str, camera: PinholeCamera,
@@ -196,6 +203,20 @@ class InitialFitter:
                 err = reprojection_error_px(self.body(params).keypoints(layout), target, K, c.min_score)
             out.append(PersonFit(params, float(err[0]), loss, time.perf_counter() - start))
         return out
+
+    def refit_at(self, params: BodyParams, keypoints: np.ndarray, layout: str, camera: PinholeCamera) -> PersonFit:
+        """``params`` fitted again to the keypoints (one weak-prior pose phase) with its pelvis distance held
+        (``lock_weight``): after the scene has moved a body along its ray, the pose that stage 1 bent to explain
+        the keypoints at the wrong depth is refitted at the right one."""
+        c, start = self.config, time.perf_counter()
+        K, target = intrinsics(camera), torch.as_tensor(keypoints, dtype=torch.float32)
+        fit = params.detach()
+        loss = self._phase(fit, target, K, layout, c.pose_weights[1], c.warm_iters, "pose",
+                           (params.transl.detach(), c.lock_weight))
+        fit = fit.detach()
+        with torch.no_grad():
+            err = reprojection_error_px(self.body(fit).keypoints(layout), target, K, c.min_score)
+        return PersonFit(fit, float(err[0]), loss, time.perf_counter() - start)
 
     def rescaled(self, params: BodyParams, ratio: float, iters: int = 5) -> BodyParams:
         """``params`` scaled by ``ratio`` about the camera centre (the image stays, see
@@ -268,9 +289,10 @@ class InitialFitter:
                 best, best_loss = params, loss
         return best
 
-    def _phase(self, params: BodyParams, target, K, layout, pose_weight: float, iters: int, what: str) -> float:
+    def _phase(self, params: BodyParams, target, K, layout, pose_weight: float, iters: int, what: str,
+               anchor: tuple[torch.Tensor, float] | None = None) -> float:
         """L-BFGS on ``params`` in place.  ``what``: ``torso`` (orientation and translation on the torso
-        keypoints), ``pose`` (+ body pose, all keypoints) or ``shape`` (+ betas)."""
+        keypoints), ``pose`` (+ body pose, all keypoints) or ``shape`` (+ betas); ``anchor``: see :meth:`energy`."""
         names = layout_names(layout)
         mask = torch.tensor([[1.0] if n in TORSO else [0.0] for n in names]) if what == "torso" else None
         tensors = [params.global_orient, params.transl]
@@ -280,7 +302,7 @@ class InitialFitter:
             tensors.append(params.betas)
         for t in tensors:
             t.requires_grad_(True)
-        loss = _lbfgs(tensors, lambda: self.energy(params, target, K, layout, pose_weight, mask), iters)
+        loss = _lbfgs(tensors, lambda: self.energy(params, target, K, layout, pose_weight, mask, anchor), iters)
         for t in tensors:
             t.requires_grad_(False)
         return loss

@@ -10,6 +10,10 @@ stage 1 keeps the neutral shape.  On a person's first frame, when the scene is u
 search) and the person stands (feet-only contacts), the body is scaled so that its soles rest on the floor
 (:func:`~mono3d_ros.mocap.depth_search.floor_scale`, :meth:`~mono3d_ros.mocap.fit_initial.InitialFitter.rescaled`)
 and stage 1 runs again from there; the shape is then kept over the sequence.
+Refit (``refit``): stage 1 explains the keypoints at whatever depth it drifts to (0.2-0.76 m too far on the
+benchmark's bed sequences when the person lies back) by bending the pose; after the depth search has slid the chosen
+hypothesis along its ray to meet the scene, stage 1's warm pose phase runs once more with the pelvis distance held
+there (:meth:`~mono3d_ros.mocap.fit_initial.InitialFitter.refit_at`), and the contacts are taken from that pose.
 """
 from __future__ import annotations
 
@@ -46,6 +50,7 @@ class PipelineConfig:
     hypothesis_band: float = 1.5  # ... among those with a stage-1 energy within this factor of the lowest
     shift_cost: float = 1.0  # scene cost per unit of depth ratio a hypothesis must be slid by to meet the scene
     floor_scale: bool = True  # first frame, standing, with the depth search: body size from the feet on the floor
+    refit: bool = True  # with the depth search: stage 1's pose fitted again at the depth the scene gave (docstring)
     stage1: Stage1Config = field(default_factory=Stage1Config)
     stage2: Stage2Config = field(default_factory=Stage2Config)
     stage3: Stage3Config = field(default_factory=Stage3Config)
@@ -124,10 +129,11 @@ class MoCapPipeline:
         return self.stage1.fit_hypotheses(keypoints, self.config.layout, self.camera, init, up)
 
     def _select(self, hyps: list, mask: np.ndarray | None, up: np.ndarray, scene: SceneMesh,
-                previous: BodyParams | None = None) -> tuple[BodyParams, Contacts]:
+                previous: BodyParams | None = None) -> tuple[BodyParams, Contacts, BodyParams | None]:
         """The stage-1 hypothesis (and its contacts) with the lowest scene cost at its best depth, plus
         ``shift_cost`` times the depth change that needed, among those with a stage-1 energy within
-        ``hypothesis_band`` of the lowest (the first only, without ``scene_hypotheses``)."""
+        ``hypothesis_band`` of the lowest (the first only, without ``scene_hypotheses``); also the hypothesis
+        at that depth (None when the depth search did not run)."""
         c = self.config
         if not c.scene_hypotheses:
             hyps = hyps[:1]
@@ -136,13 +142,13 @@ class MoCapPipeline:
             if h.loss > c.hypothesis_band * hyps[0].loss:
                 continue
             contacts = self._contacts(h.params, mask, up)
-            cost = 0.0
-            if len(hyps) > 1:
-                _, cost, ratio = self.stage2.place(h.params, contacts, scene, previous)
+            cost, placed = 0.0, None
+            if len(hyps) > 1 or (c.refit and c.stage2.depth_search):
+                placed, cost, ratio = self.stage2.place(h.params, contacts, scene, previous)
                 cost += c.shift_cost * abs(ratio - 1.0)
             if best is None or cost < best[0]:
-                best = (cost, h.params, contacts)
-        return best[1], best[2]
+                best = (cost, h.params, contacts, placed)
+        return best[1:]
 
     def process(self, keypoints: np.ndarray, mask: np.ndarray | None = None) -> FrameResult:
         """keypoints (P, J, 3) u, v, score in the configured layout; mask (H, W) person pixels > 0 (or None)."""
@@ -160,8 +166,15 @@ class MoCapPipeline:
             params, contacts = hyps[0].params, None
             if c.stages >= 2:
                 t = time.perf_counter()
-                params, contacts = self._select(hyps, mask, up, scene, prev)
+                params, contacts, placed = self._select(hyps, mask, up, scene, prev)
                 seconds["contacts"] += time.perf_counter() - t
+                if placed is not None and c.refit and c.stage2.depth_search:
+                    t = time.perf_counter()
+                    params = self.stage1.refit_at(placed, kp, c.layout, self.camera).params
+                    seconds["stage1"] += time.perf_counter() - t
+                    t = time.perf_counter()
+                    contacts = self._contacts(params, mask, up)
+                    seconds["contacts"] += time.perf_counter() - t
             stages = {"stage1": params}  # the hypothesis chosen (by the scene from stage 2 on)
             if c.stages >= 2:
                 t = time.perf_counter()
