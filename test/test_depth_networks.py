@@ -144,6 +144,7 @@ def test_own_checkpoint_roundtrip_and_errors(tmp_path):
 
 
 @pytest.mark.parametrize("name,head,pose", [("depth_sup_lite.pt", "metric", False),
+                                             ("depth_sup_lite_aug.pt", "metric", False),
                                              ("depth_selfsup_lite.pt", "disparity", True)])
 def test_shipped_weights_load_with_their_metadata(name, head, pose):
     from pathlib import Path
