@@ -17,7 +17,8 @@ mesh has no dent, and the parts next to a sinking one hover above it (the simula
 bed, frame 2 of ``lie:bed@1``: gluteus 7 cm into the undeformed mattress, back +6.3, thighs +4.3, feet +4.6 cm;
 the feet of a standing body rest 2.9 cm above the floor, and a body model's sole is no shoe).  With 3 cm those
 claimed parts pulled the body down its ray until they touched: bodies 0.04-0.2 m too far at the bed sequences'
-sitting-to-lying frames, their dents too deep and in the wrong place (``docs/mocap_results.md`` section 14).  ``sink_m`` = 8 cm is stage 3's deepest dent (``Stage3Config.max_sink_m``): a body placed
+sitting-to-lying frames, their dents too deep and in the wrong place (``docs/mocap_results.md`` section 14).
+``sink_m`` = 8 cm is stage 3's deepest dent (``Stage3Config.max_sink_m``): a body placed
 deeper stays inside the cushion.  With 12 cm, bodies whose stage-1 depth was too far were slid only to the edge of
 that band and ended 4-5 cm too deep on the benchmark's bed (dents too deep, bed deformation worse than none).
 Sinking into deformable furniture is what stage 3 models, so only rigid surfaces (structure, tables, shelves) count
