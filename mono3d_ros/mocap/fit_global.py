@@ -11,15 +11,15 @@ keypoints.  Iterations: the code runs 100 + 100 Adam steps (lr 0.1 and 1e-3); we
 main learning rate (defaults 20 + 30, lr 0.05 and 0.01, halved every 15 steps), which ``mono3d bench mocap``
 shows converged (it reports the stage-2 energy after the default and after 3x the iterations).
 Depth: a body the depth search placed (contacts other than the feet, :meth:`GlobalFitter.place`) gets the term
-E_depth = (pelvis distance along its ray - the searched distance)^2, weight ``w_depth`` = 1000 per m^2 (1 at
-3.2 cm), in place of a hard lock on that distance.  The search fixes the depth only to its contact band (8 cm
-sink to 6 cm gap, ``depth_search.touch_m``, flat in between), and the contact terms against the undeformed scene
-are biased there (a ray hit of a hidden contact lies behind it along the ray; unlocked, the sofa's seated frames
-drifted 18-28 cm away), so the depth must be held.  The reprojection term's stiffness along the ray, though, grows as 1/distance^4: at the
-benchmark's 3.5 m a 3 % slide (11 cm) changes the 2-D energy by ~15, at 1.5 m (the beanbag) a 3 % slide (5 cm) by
-~90, so a prior of this strength leaves the near body's depth to its keypoints and holds the far one's
-(``docs/mocap_results.md`` section 13: beanbag sequences 36.1 -> 33.8, 83.7 -> 51.6, 54.3 -> 33.3 mm PJE; 300 and
-3000 per m^2 were worse on average).
+E_depth = (pelvis distance along its ray - the searched distance)^2, weight ``w_depth`` = 1000 per m^2 (1 at 3.2
+cm), in place of a hard lock on that distance.  The search fixes the depth only to its contact band (8 cm sink to 6
+cm gap, ``depth_search.touch_m``, flat in between), and the contact terms against the undeformed scene are biased
+there (a ray hit of a hidden contact lies behind it along the ray; unlocked, the sofa's seated frames drifted 18-28
+cm away), so the depth must be held.  The reprojection term's stiffness along the ray, though, grows as
+1/distance^4: at the benchmark's 3.5 m a 3 % slide (11 cm) changes the 2-D energy by ~15, at 1.5 m (the beanbag) a 3
+% slide (5 cm) by ~90, so a prior of this strength leaves the near body's depth to its keypoints and holds the far
+one's (``docs/mocap_results.md`` section 13: beanbag sequences 36.1 -> 33.8, 83.7 -> 51.6, 54.3 -> 33.3 mm PJE; 300
+and 3000 per m^2 were worse on average).
 """
 from __future__ import annotations
 
