@@ -138,8 +138,7 @@ def render(spec: str, frames: int, cache: Path | None = None, gt: str = "dense")
         raise ValueError(f"gt must be one of {GROUND_TRUTH}, got {gt!r}")
     path = None
     if cache is not None:
-        key = f"{spec}|{frames}" + ("" if gt == "dense" else f"|{gt}")
-        path = cache / f"{hashlib.sha1(key.encode()).hexdigest()[:16]}.pkl"
+        path = cache / f"{hashlib.sha1(f'{spec}|{frames}|{gt}'.encode()).hexdigest()[:16]}.pkl"
         if path.exists():
             with path.open("rb") as f:
                 return pickle.load(f)

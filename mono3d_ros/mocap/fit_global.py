@@ -169,6 +169,10 @@ class GlobalFitter:
         self.config = config or Stage2Config()
         self._non_foot = [PART_ID[p] for p in PARTS if not p.endswith("_foot")]
 
+    def _searched(self, contacts: Contacts) -> bool:
+        """Whether :meth:`place` searches the depth for these contacts (any contact part other than the feet)."""
+        return bool(np.isin(self.body.part_ids[contacts.all_ids], self._non_foot).any())
+
     def place(self, params: BodyParams, contacts: Contacts, scene: SceneMesh, previous: BodyParams | None = None
               ) -> tuple[BodyParams, float, float]:
         """``params`` slid along the pelvis ray to meet the scene (:mod:`~mono3d_ros.mocap.depth_search`), the
@@ -182,7 +186,7 @@ class GlobalFitter:
             v = self.body(params).vertices[0].numpy().astype(np.float64)
         ids = contacts.all_ids
         parts = self.body.part_ids[ids]
-        low, high = c.depth_range if np.isin(parts, self._non_foot).any() else (1.0, 1.0)
+        low, high = c.depth_range if self._searched(contacts) else (1.0, 1.0)
         if previous is not None and high > low:
             now, before = float(params.transl[0].norm()), float(previous.transl[0].norm())
             band = ((before - c.depth_step_m) / now, (before + c.depth_step_m) / now)
@@ -200,7 +204,7 @@ class GlobalFitter:
         depth = None
         if c.depth_search:
             params = self.place(params, contacts, scene, previous)[0]
-            if np.isin(self.body.part_ids[contacts.all_ids], self._non_foot).any():  # searched (see place)
+            if self._searched(contacts):
                 depth = depth_anchor(params)
         objective = SceneObjective(self.body, c, keypoints, layout, K, contacts, scene, params, previous, depth)
         trace: list[float] = []
