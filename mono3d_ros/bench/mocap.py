@@ -196,7 +196,9 @@ def _run(args: argparse.Namespace, configs, variants: list[str]) -> int:
             mine = per_variant[variant][-len(frames):]
             per_sequence.append({"sequence": name, "variant": variant,
                                  "PJE_mm": float(np.mean([f["pje"] for f in mine])),
-                                 "noncol_pct": 100 * float(np.mean([f["noncol"] for f in mine]))})
+                                 "noncol_pct": 100 * float(np.mean([f["noncol"] for f in mine])),
+                                 "deform_err_mm": float(np.mean([f["deform"] for f in mine])),
+                                 "undeformed_err_mm": float(np.mean([f["undeformed"] for f in mine]))})
         print(f"sequence {name}: {len(frames)} frames done")
     rows, flat = [], {"frames_per_sequence": args.frames, "sequences": len(configs),
                       "cold_stage1_s_median": statistics.median(cold_s), "load_avg_1m_start": load_start,
@@ -215,4 +217,35 @@ def _run(args: argparse.Namespace, configs, variants: list[str]) -> int:
     print(format_table(per_sequence, "per sequence"))
     flat.update({f"{r['sequence']}_{r['variant']}_pje_mm": r["PJE_mm"] for r in per_sequence})
     emit(rows, flat, args.json, title="mono3d bench mocap (means over frames; seconds: medians of warm frames)")
+    for text, ok in checks(rows, per_sequence):
+        print(f"[{'PASS' if ok else 'FAIL'}] {text}")
     return 0
+
+
+def checks(rows: list[dict], per_sequence: list[dict]) -> list[tuple[str, bool]]:
+    """Issue 6's bars for the variants that ran: ``(text, met)``; overall means first, then each sequence."""
+    by = {r["variant"]: r for r in rows}
+    full = by.get("full")
+    if full is None:
+        return []
+    seq = {(s["sequence"], s["variant"]): s for s in per_sequence}
+    names = list(dict.fromkeys(s["sequence"] for s in per_sequence))
+    out = []
+    if "stage1" in by:
+        ratio = full["PJE_mm"] / by["stage1"]["PJE_mm"]
+        out.append((f"full PJE {full['PJE_mm']:.2f} mm = {ratio:.3f} x stage 1 only (<= 0.7)", ratio <= 0.7))
+    if "prox" in by:
+        out.append((f"full PJE {full['PJE_mm']:.2f} < PROX-style {by['prox']['PJE_mm']:.2f} mm",
+                    full["PJE_mm"] < by["prox"]["PJE_mm"]))
+        out += [(f"{n}: full PJE {seq[n, 'full']['PJE_mm']:.2f} < PROX-style {seq[n, 'prox']['PJE_mm']:.2f} mm",
+                 seq[n, "full"]["PJE_mm"] < seq[n, "prox"]["PJE_mm"]) for n in names]
+    out.append((f"full non-collision {full['noncol_pct']:.2f} % >= 97 %", full["noncol_pct"] >= 97))
+    out += [(f"{n}: full non-collision {seq[n, 'full']['noncol_pct']:.2f} % >= 97 %",
+             seq[n, "full"]["noncol_pct"] >= 97) for n in names]
+    out += [(f"{n}: deformation error {seq[n, 'full']['deform_err_mm']:.3f} < undeformed "
+             f"{seq[n, 'full']['undeformed_err_mm']:.3f} mm",
+             seq[n, "full"]["deform_err_mm"] < seq[n, "full"]["undeformed_err_mm"]) for n in names]
+    if "total_s" in full:
+        out.append((f"full {full['total_s']:.3f} s per warm frame <= 1 s (under the load printed above)",
+                    full["total_s"] <= 1.0))
+    return out
