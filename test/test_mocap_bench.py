@@ -37,20 +37,24 @@ def test_bad_sequences_and_variants_are_user_errors():
 def test_checks_judge_means_and_every_sequence():
     rows = [{"variant": "stage1", "PJE_mm": 200.0}, {"variant": "prox", "PJE_mm": 100.0},
             {"variant": "full", "PJE_mm": 60.0, "noncol_pct": 99.0, "total_s": 0.6}]
-    per_sequence = [
-        {"sequence": "a", "variant": "prox", "PJE_mm": 150.0},
-        {"sequence": "a", "variant": "full", "PJE_mm": 80.0, "noncol_pct": 99.5, "deform_err_mm": 5.0,
-         "undeformed_err_mm": 9.0},
-        {"sequence": "b", "variant": "prox", "PJE_mm": 30.0},
-        {"sequence": "b", "variant": "full", "PJE_mm": 34.0, "noncol_pct": 96.0, "deform_err_mm": 7.0,
+    full = {"variant": "full", "noncol_pct": 99.5, "deform_err_mm": 5.0, "undeformed_err_mm": 9.0}
+    per_sequence = [  # the same sequence twice (two seeds), then another one that misses every bar
+        {"sequence": "a", "seed": 0, "variant": "prox", "PJE_mm": 150.0},
+        {"sequence": "a", "seed": 0, "PJE_mm": 80.0, **full},
+        {"sequence": "a", "seed": 1, "variant": "prox", "PJE_mm": 90.0},
+        {"sequence": "a", "seed": 1, "PJE_mm": 70.0, **full},
+        {"sequence": "b", "seed": 2, "variant": "prox", "PJE_mm": 30.0},
+        {"sequence": "b", "seed": 2, "variant": "full", "PJE_mm": 34.0, "noncol_pct": 96.0, "deform_err_mm": 7.0,
          "undeformed_err_mm": 6.0}]
     result = dict(mocap.checks(rows, per_sequence))
     assert result["full PJE 60.00 mm = 0.300 x stage 1 only (<= 0.7)"]
     assert result["full PJE 60.00 < PROX-style 100.00 mm"]
-    assert result["a: full PJE 80.00 < PROX-style 150.00 mm"]
-    assert not result["b: full PJE 34.00 < PROX-style 30.00 mm"]
-    assert not result["b: full non-collision 96.00 % >= 97 %"]
-    assert result["a: deformation error 5.000 < undeformed 9.000 mm"]
-    assert not result["b: deformation error 7.000 < undeformed 6.000 mm"]
+    assert result["a seed 0: full PJE 80.00 < PROX-style 150.00 mm"]
+    assert result["a seed 1: full PJE 70.00 < PROX-style 90.00 mm"]
+    assert not result["b seed 2: full PJE 34.00 < PROX-style 30.00 mm"]
+    assert not result["b seed 2: full non-collision 96.00 % >= 97 %"]
+    assert result["a seed 0: deformation error 5.000 < undeformed 9.000 mm"]
+    assert not result["b seed 2: deformation error 7.000 < undeformed 6.000 mm"]
     assert result["full 0.600 s per warm frame <= 1 s (under the load printed above)"]
+    assert len(result) == 13
     assert mocap.checks(rows[:2], per_sequence[:1]) == []

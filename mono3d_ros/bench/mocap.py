@@ -8,7 +8,8 @@ against the ground-truth deformed scene, scene-deformation error (mm) and the er
 undeformed; median seconds per stage over the warm-started frames (all but the first of each sequence).
 All variants of a sequence share the first frame's cold stage-1 fit (it is deterministic and the slowest step).
 Writes one PNG per sequence (``--png-dir``): the image with the projected full-pipeline body, and a side view of
-the body and the deformed scene near it.
+the body and the deformed scene near it.  After the tables, issue 6's bars as ``[PASS]`` / ``[FAIL]`` lines
+(:func:`checks`): on the means and on each sequence, so one sequence that misses shows even when the means pass.
 
 Speed only: ``--variants full --frames 4`` (seconds are medians of the warm frames; the machine's load average
 is printed and stored next to them; ``cpu_s`` is the process CPU time per frame, which other jobs on the machine
@@ -194,7 +195,7 @@ def _run(args: argparse.Namespace, configs, variants: list[str]) -> int:
             if variant == "full":
                 _png(args.png_dir / f"{name}.png", frames[-1], result, seq.camera, scene)
             mine = per_variant[variant][-len(frames):]
-            per_sequence.append({"sequence": name, "variant": variant,
+            per_sequence.append({"sequence": name, "seed": cfg.seed, "variant": variant,
                                  "PJE_mm": float(np.mean([f["pje"] for f in mine])),
                                  "noncol_pct": 100 * float(np.mean([f["noncol"] for f in mine])),
                                  "deform_err_mm": float(np.mean([f["deform"] for f in mine])),
@@ -228,8 +229,8 @@ def checks(rows: list[dict], per_sequence: list[dict]) -> list[tuple[str, bool]]
     full = by.get("full")
     if full is None:
         return []
-    seq = {(s["sequence"], s["variant"]): s for s in per_sequence}
-    names = list(dict.fromkeys(s["sequence"] for s in per_sequence))
+    seq = {(s["sequence"], s["seed"], s["variant"]): s for s in per_sequence}
+    runs = list(dict.fromkeys((s["sequence"], s["seed"]) for s in per_sequence))
     out = []
     if "stage1" in by:
         ratio = full["PJE_mm"] / by["stage1"]["PJE_mm"]
@@ -237,14 +238,16 @@ def checks(rows: list[dict], per_sequence: list[dict]) -> list[tuple[str, bool]]
     if "prox" in by:
         out.append((f"full PJE {full['PJE_mm']:.2f} < PROX-style {by['prox']['PJE_mm']:.2f} mm",
                     full["PJE_mm"] < by["prox"]["PJE_mm"]))
-        out += [(f"{n}: full PJE {seq[n, 'full']['PJE_mm']:.2f} < PROX-style {seq[n, 'prox']['PJE_mm']:.2f} mm",
-                 seq[n, "full"]["PJE_mm"] < seq[n, "prox"]["PJE_mm"]) for n in names]
     out.append((f"full non-collision {full['noncol_pct']:.2f} % >= 97 %", full["noncol_pct"] >= 97))
-    out += [(f"{n}: full non-collision {seq[n, 'full']['noncol_pct']:.2f} % >= 97 %",
-             seq[n, "full"]["noncol_pct"] >= 97) for n in names]
-    out += [(f"{n}: deformation error {seq[n, 'full']['deform_err_mm']:.3f} < undeformed "
-             f"{seq[n, 'full']['undeformed_err_mm']:.3f} mm",
-             seq[n, "full"]["deform_err_mm"] < seq[n, "full"]["undeformed_err_mm"]) for n in names]
+    for name, seed in runs:
+        f, where = seq[name, seed, "full"], f"{name} seed {seed}"
+        if "prox" in by:
+            p = seq[name, seed, "prox"]
+            out.append((f"{where}: full PJE {f['PJE_mm']:.2f} < PROX-style {p['PJE_mm']:.2f} mm",
+                        f["PJE_mm"] < p["PJE_mm"]))
+        out.append((f"{where}: full non-collision {f['noncol_pct']:.2f} % >= 97 %", f["noncol_pct"] >= 97))
+        out.append((f"{where}: deformation error {f['deform_err_mm']:.3f} < undeformed "
+                    f"{f['undeformed_err_mm']:.3f} mm", f["deform_err_mm"] < f["undeformed_err_mm"]))
     if "total_s" in full:
         out.append((f"full {full['total_s']:.3f} s per warm frame <= 1 s (under the load printed above)",
                     full["total_s"] <= 1.0))
