@@ -212,9 +212,7 @@ class GlobalFitter:
         if len(contacts.seen_ids) or jumped:
             def pre_energy() -> torch.Tensor:
                 t, _ = objective.terms(params)
-                e = c.w_seen * t["seen"] + c.w_unseen * t["unseen"] + c.w_2d * t["2d"]
-                if "depth" in t:
-                    e = e + c.w_depth * t["depth"]
+                e = objective.weighted({k: t[k] for k in ("seen", "unseen", "2d", "depth") if k in t})
                 return e + c.transl_temporal * c.w_transl * t["transl"] if "transl" in t else e
 
             _adam([params.transl], c.transl_lr, c.transl_iters, c.transl_iters, pre_energy, trace)
